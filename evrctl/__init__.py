@@ -1,0 +1,38 @@
+"""evrctl: control-systems toolbox for Embodied Visuomotor Representation.
+
+An uncalibrated robot with one camera measures distances, sizes, actuator dynamics and
+gravity in units implied by its own actions, and controls itself with them.
+"""
+
+from __future__ import annotations
+
+from evrctl import exceptions
+from evrctl.exceptions import (
+    ArgumentError,
+    ArgumentTypeError,
+    EstimationError,
+    EvrError,
+    ExcitationError,
+    InfeasibleJump,
+    NonFiniteError,
+    NonIncreasingTimeError,
+    PlantError,
+    ShapeError,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ArgumentError",
+    "ArgumentTypeError",
+    "EstimationError",
+    "EvrError",
+    "ExcitationError",
+    "InfeasibleJump",
+    "NonFiniteError",
+    "NonIncreasingTimeError",
+    "PlantError",
+    "ShapeError",
+    "__version__",
+    "exceptions",
+]
