@@ -19,20 +19,36 @@ from evrctl.exceptions import (
     PlantError,
     ShapeError,
 )
+from evrctl.models import (
+    ConvolutionModel,
+    DoubleIntegrator,
+    ExponentialBasis,
+    FIRBasis,
+    ImpulseResponse,
+    LaggedActuator,
+    SimulationResult,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ArgumentError",
     "ArgumentTypeError",
+    "ConvolutionModel",
+    "DoubleIntegrator",
     "EstimationError",
     "EvrError",
     "ExcitationError",
+    "ExponentialBasis",
+    "FIRBasis",
+    "ImpulseResponse",
     "InfeasibleJump",
+    "LaggedActuator",
     "NonFiniteError",
     "NonIncreasingTimeError",
     "PlantError",
     "ShapeError",
+    "SimulationResult",
     "__version__",
     "exceptions",
 ]

@@ -1,0 +1,503 @@
+"""Exact sampled-data simulation of the linear models, and its result object.
+
+Every model in :mod:`evrctl.models` is a linear time-invariant system
+``x' = A x + B u`` (plus outputs ``y = C x + D u``). Between two input samples the
+input is either held constant (``hold="zoh"``, zero-order hold) or interpolated
+linearly (``hold="linear"``, first-order hold), so the state at the next sample is
+given *exactly* by a matrix exponential:
+
+* zero-order hold over a step ``h``::
+
+      expm([[A h, B h],        [[Phi, Gamma],
+            [ 0 ,  0 ]])   =    [ 0 ,   I  ]]      x+ = Phi x + Gamma u_k
+
+* linear hold over a step ``h`` (doubly augmented matrix)::
+
+      expm([[A h, B h, 0],      [[Phi, G1, G2],
+            [ 0 ,  0 , I],  =    [...        ]]    x+ = Phi x + (G1 - G2) u_k + G2 u_{k+1}
+            [ 0 ,  0 , 0]])
+
+One matrix exponential is computed per distinct step length (a uniform grid needs
+exactly one), never an Euler step. The recursion over the samples is vectorised by a
+doubling (prefix) scan on uniform grids with small state dimension.
+
+Examples
+--------
+>>> import numpy as np
+>>> A = np.array([[0.0, 1.0], [0.0, 0.0]]); B = np.array([[0.0], [1.0]])
+>>> t = np.linspace(0.0, 1.0, 11)
+>>> X = simulate_lti(A, B, t, np.ones((1, 11)), np.zeros(2), hold="zoh")
+>>> round(float(X[0, -1]), 12)    # x(1) = t**2 / 2 for unit acceleration
+0.5
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from evrctl.exceptions import (
+    ArgumentError,
+    ArgumentTypeError,
+    NonFiniteError,
+    NonIncreasingTimeError,
+    ShapeError,
+)
+
+__all__ = ["Hold", "SimulationResult", "discretize", "simulate_discrete", "simulate_lti"]
+
+FloatArray = NDArray[np.float64]
+Hold = Literal["zoh", "linear"]
+
+#: Largest state dimension for which the doubling scan is used on uniform grids.
+_SCAN_MAX_STATES = 12
+
+
+# ----------------------------------------------------------------------------- validators
+def check_scalar(
+    value: Any,
+    name: str,
+    *,
+    positive: bool = False,
+    nonzero: bool = False,
+    nonnegative: bool = False,
+) -> float:
+    """Return ``value`` as a finite float, or raise a typed argument error."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        if isinstance(value, np.ndarray) and value.ndim == 0:
+            value = value.item()
+        else:
+            raise ArgumentTypeError(
+                name, f"{name} must be a real number, got {type(value).__name__}"
+            )
+    x = float(value)
+    if not math.isfinite(x):
+        raise NonFiniteError(name, None, f"{name} must be finite, got {x!r}")
+    if positive and not x > 0.0:
+        raise ArgumentError(name, None, f"{name} must be > 0, got {x!r}")
+    if nonnegative and not x >= 0.0:
+        raise ArgumentError(name, None, f"{name} must be >= 0, got {x!r}")
+    if nonzero and x == 0.0:
+        raise ArgumentError(name, None, f"{name} must be non-zero, got {x!r}")
+    return x
+
+
+def check_count(value: Any, name: str, *, minimum: int = 1) -> int:
+    """Return ``value`` as an int ``>= minimum``, or raise a typed argument error."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ArgumentTypeError(name, f"{name} must be an integer, got {type(value).__name__}")
+    n = int(value)
+    if n < minimum:
+        raise ArgumentError(name, None, f"{name} must be >= {minimum}, got {n}")
+    return n
+
+
+def _first_bad(mask: NDArray[np.bool_]) -> int | tuple[int, ...]:
+    idx = np.argwhere(mask)[0]
+    return int(idx[0]) if idx.size == 1 else tuple(int(i) for i in idx)
+
+
+def check_finite_array(x: ArrayLike, name: str) -> FloatArray:
+    """Return ``x`` as a float array; raise :class:`NonFiniteError` at the first NaN/inf."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ArgumentTypeError(name, f"{name} must be a real array: {exc}") from exc
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = _first_bad(bad)
+        raise NonFiniteError(name, i, f"{name}[{i}] = {arr[i]!r} is not finite")
+    return arr
+
+
+def check_time(t: ArrayLike, name: str = "t", *, min_length: int = 1) -> FloatArray:
+    """Validate a time vector: 1-D, finite, strictly increasing, at least ``min_length``."""
+    arr = check_finite_array(t, name)
+    if arr.ndim != 1:
+        raise ShapeError(name, None, f"{name} must be 1-D, got shape {arr.shape}")
+    if arr.size < min_length:
+        raise ShapeError(name, None, f"{name} needs at least {min_length} samples, got {arr.size}")
+    d = np.diff(arr)
+    bad = ~(d > 0.0)
+    if bad.any():
+        k = int(np.argmax(bad)) + 1
+        raise NonIncreasingTimeError(
+            name,
+            k,
+            f"{name}[{k}] = {arr[k]!r} is not greater than {name}[{k - 1}] = {arr[k - 1]!r}",
+        )
+    return arr
+
+
+def check_inputs(u: ArrayLike, n_in: int, n: int, name: str = "u") -> FloatArray:
+    """Validate an input signal: shape ``(n_in, n)`` (or ``(n,)`` when ``n_in == 1``), finite."""
+    arr = check_finite_array(u, name)
+    if arr.ndim == 0:
+        arr = np.full((n_in, n), float(arr))
+    elif arr.ndim == 1 and n_in == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.shape[0] != n_in:
+        want = f"({n_in}, {n})" + (f" or ({n},)" if n_in == 1 else "")
+        raise ShapeError(name, None, f"{name} must have shape {want}, got {arr.shape}")
+    if arr.shape[1] != n:
+        raise ShapeError(
+            name, None, f"{name} has {arr.shape[1]} samples but the time vector has {n}"
+        )
+    return arr
+
+
+def check_state(x0: ArrayLike | None, n: int, name: str = "x0") -> FloatArray:
+    """Validate an initial state of length ``n`` (``None`` means zeros)."""
+    if x0 is None:
+        return np.zeros(n)
+    arr = check_finite_array(x0, name).reshape(-1) if np.ndim(x0) <= 1 else None
+    if arr is None or arr.size != n:
+        shape = np.shape(x0)
+        raise ShapeError(name, None, f"{name} must have {n} elements, got shape {shape}")
+    return arr
+
+
+def check_hold(hold: Any) -> Hold:
+    """Validate the ``hold`` keyword."""
+    if hold == "zoh":
+        return "zoh"
+    if hold == "linear":
+        return "linear"
+    raise ArgumentError("hold", None, f"hold must be 'zoh' or 'linear', got {hold!r}")
+
+
+# ----------------------------------------------------------------------------- simulation
+def discretize(
+    A: FloatArray, B: FloatArray, h: float, hold: Hold = "zoh"
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Exact discretisation of ``x' = A x + B u`` over one step ``h``.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        Continuous-time state and input matrices, shapes ``(n, n)`` and ``(n, m)``.
+    h : float
+        Step length (> 0).
+    hold : {"zoh", "linear"}
+        Input interpolation between the two samples of the step.
+
+    Returns
+    -------
+    Phi, G0, G1 : ndarray
+        ``x(h) = Phi x(0) + G0 u_k + G1 u_{k+1}``; ``G1`` is zero for ``"zoh"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Phi, G0, G1 = discretize(np.zeros((1, 1)), np.ones((1, 1)), 0.5, "linear")
+    >>> float(Phi[0, 0]), float(G0[0, 0]), float(G1[0, 0])
+    (1.0, 0.25, 0.25)
+    """
+    from scipy.linalg import expm
+
+    n, m = B.shape
+    if hold == "zoh":
+        M = np.zeros((n + m, n + m))
+        M[:n, :n] = A * h
+        M[:n, n:] = B * h
+        E = expm(M)
+        return E[:n, :n], E[:n, n:], np.zeros((n, m))
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n] = A * h
+    M[:n, n : n + m] = B * h
+    M[n : n + m, n + m :] = np.eye(m)
+    E = expm(M)
+    G2 = E[:n, n + m :]
+    return E[:n, :n], E[:n, n : n + m] - G2, G2
+
+
+def _group_steps(t: FloatArray) -> tuple[NDArray[np.intp], list[float]]:
+    """Group the step lengths of ``t`` that agree to the rounding level of ``t``."""
+    h = np.diff(t)
+    tol = 8.0 * np.finfo(float).eps * max(abs(float(t[0])), abs(float(t[-1])), 1e-300)
+    order = np.argsort(h, kind="stable")
+    hs = h[order]
+    labels = np.empty(h.size, dtype=np.intp)
+    reps: list[float] = []
+    i = 0
+    while i < hs.size:
+        j = int(np.searchsorted(hs, hs[i] + tol, side="right"))
+        labels[order[i:j]] = len(reps)
+        reps.append(float(hs[i:j].mean()))
+        i = j
+    return labels, reps
+
+
+def simulate_lti(
+    A: FloatArray,
+    B: FloatArray,
+    t: FloatArray,
+    u: FloatArray,
+    x0: FloatArray,
+    *,
+    hold: Hold = "zoh",
+) -> FloatArray:
+    """Exact state trajectory of ``x' = A x + B u`` on the sample times ``t``.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        Continuous-time matrices ``(n, n)`` and ``(n, m)``.
+    t : ndarray
+        Validated, strictly increasing sample times ``(N,)``.
+    u : ndarray
+        Validated input samples ``(m, N)``; held between samples according to ``hold``.
+    x0 : ndarray
+        State at ``t[0]``, shape ``(n,)``.
+    hold : {"zoh", "linear"}
+        Input interpolation between samples.
+
+    Returns
+    -------
+    ndarray
+        States ``(n, N)``; column ``k`` is the state at ``t[k]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = simulate_lti(-np.eye(1), np.eye(1), np.array([0.0, 1.0]), np.ones((1, 2)),
+    ...                  np.zeros(1))
+    >>> bool(abs(X[0, 1] - (1 - np.exp(-1))) < 1e-15)
+    True
+    """
+    n = A.shape[0]
+    N = t.size
+    if N == 1:
+        X1: FloatArray = np.array(x0, dtype=np.float64).reshape(n, 1)
+        return X1
+    labels, reps = _group_steps(t)
+    # forcing term f_k of x_{k+1} = Phi_k x_k + f_k, one expm per distinct step
+    F = np.empty((n, N))
+    F[:, 0] = x0
+    phis: list[FloatArray] = []
+    for g, h in enumerate(reps):
+        Phi, G0, G1 = discretize(A, B, h, hold)
+        phis.append(Phi)
+        idx = np.flatnonzero(labels == g)
+        f = G0 @ u[:, idx]
+        if hold == "linear":
+            f += G1 @ u[:, idx + 1]
+        F[:, idx + 1] = f
+    return _recurse(phis, labels, F)
+
+
+def _recurse(phis: list[FloatArray], labels: NDArray[np.intp], F: FloatArray) -> FloatArray:
+    """Solve ``X_0 = F_0``, ``X_{k+1} = phis[labels[k]] X_k + F_{k+1}`` (``F`` is overwritten)."""
+    n, N = F.shape
+    if len(phis) == 1 and n <= _SCAN_MAX_STATES:
+        # Hillis-Steele doubling scan: X_k = sum_i Phi^(k-i) F_i in log2(N) passes
+        P = phis[0]
+        s = 1
+        while s < N:
+            F[:, s:] += P @ F[:, :-s]
+            if 2 * s < N:
+                P = P @ P
+            s *= 2
+        return F
+    X = F
+    x = X[:, 0].copy()
+    if len(phis) == 1:
+        Phi = phis[0]
+        for k in range(1, N):
+            x = Phi @ x + X[:, k]
+            X[:, k] = x
+        return X
+    for k in range(1, N):
+        x = phis[labels[k - 1]] @ x + X[:, k]
+        X[:, k] = x
+    return X
+
+
+def simulate_discrete(Ad: FloatArray, Bd: FloatArray, u: FloatArray, x0: FloatArray) -> FloatArray:
+    """State trajectory of ``x_{k+1} = Ad x_k + Bd u_k``, shape ``(n, N)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> simulate_discrete(np.eye(1), np.eye(1), np.ones((1, 4)), np.zeros(1)).tolist()
+    [[0.0, 1.0, 2.0, 3.0]]
+    """
+    n = Ad.shape[0]
+    N = u.shape[1]
+    F = np.empty((n, N))
+    F[:, 0] = x0
+    F[:, 1:] = Bd @ u[:, :-1]
+    return _recurse([Ad], np.zeros(max(N - 1, 0), dtype=np.intp), F)
+
+
+# ----------------------------------------------------------------------------- result
+def _labels(labels: Sequence[str]) -> tuple[str, ...]:
+    return tuple(str(s) for s in labels)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time response of a model, in the style of python-control's ``TimeResponseData``.
+
+    Attributes
+    ----------
+    time : ndarray
+        Sample times ``(N,)``.
+    states : ndarray
+        State trajectory ``(n_states, N)``, ordered as in the model's ``to_ss()``.
+    outputs : ndarray
+        Outputs ``(n_out, N)`` (positions).
+    inputs : ndarray
+        The input samples that were applied ``(n_in, N)`` (without a model's constant
+        gravity input).
+    state_labels, output_labels, input_labels : tuple of str
+        Signal names, matching ``to_ss()``.
+    hold : {"zoh", "linear"}
+        How the input was interpolated between samples.
+    model : str
+        ``repr`` of the simulated model.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from evrctl.models import DoubleIntegrator
+    >>> res = DoubleIntegrator(b=2.0).simulate(np.linspace(0, 1, 5), np.ones(5))
+    >>> res.outputs.shape, round(float(res.outputs[0, -1]), 12)   # b t^2 / 2
+    ((1, 5), 1.0)
+    >>> res.state_labels
+    ('x[0]', 'v[0]')
+    """
+
+    time: FloatArray
+    states: FloatArray
+    outputs: FloatArray
+    inputs: FloatArray
+    state_labels: tuple[str, ...]
+    output_labels: tuple[str, ...]
+    input_labels: tuple[str, ...]
+    hold: Hold = "zoh"
+    model: str = ""
+
+    def __post_init__(self) -> None:
+        n = self.time.shape[0]
+        for name, arr, labels in (
+            ("states", self.states, self.state_labels),
+            ("outputs", self.outputs, self.output_labels),
+            ("inputs", self.inputs, self.input_labels),
+        ):
+            if arr.ndim != 2 or arr.shape[1] != n:
+                raise ShapeError(name, None, f"{name} must have shape (k, {n}), got {arr.shape}")
+            if len(labels) != arr.shape[0]:
+                raise ShapeError(name, None, f"{len(labels)} labels for {arr.shape[0]} {name}")
+        object.__setattr__(self, "state_labels", _labels(self.state_labels))
+        object.__setattr__(self, "output_labels", _labels(self.output_labels))
+        object.__setattr__(self, "input_labels", _labels(self.input_labels))
+
+    def state(self, label: str) -> FloatArray:
+        """Trajectory of the state named ``label`` (e.g. ``"v[0]"``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from evrctl.models import DoubleIntegrator
+        >>> res = DoubleIntegrator().simulate([0.0, 1.0], [1.0, 1.0])
+        >>> res.state("v[0]").tolist()
+        [0.0, 1.0]
+        """
+        try:
+            i = self.state_labels.index(label)
+        except ValueError:
+            raise ArgumentError(
+                "label", None, f"no state named {label!r}; states are {self.state_labels}"
+            ) from None
+        row: FloatArray = self.states[i]
+        return row
+
+    def summary(self) -> str:
+        """Text table of the outputs: initial, final, min and max value.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from evrctl.models import DoubleIntegrator
+        >>> print(DoubleIntegrator().simulate([0.0, 1.0], [1.0, 1.0]).summary())
+        SimulationResult of DoubleIntegrator(b=1.0, axes=1): 2 samples, t in [0, 1], hold=zoh
+        signal     initial       final         min         max
+        x[0]             0         0.5           0         0.5
+        """
+        t = self.time
+        lines = [
+            f"SimulationResult of {self.model or 'model'}: {t.size} samples, "
+            f"t in [{t[0]:.6g}, {t[-1]:.6g}], hold={self.hold}",
+            f"{'signal':<8}{'initial':>12}{'final':>12}{'min':>12}{'max':>12}",
+        ]
+        for label, y in zip(self.output_labels, self.outputs, strict=True):
+            lines.append(
+                f"{label:<8}{y[0]:>12.6g}{y[-1]:>12.6g}{y.min():>12.6g}{y.max():>12.6g}"
+            )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary (lists and floats).
+
+        Examples
+        --------
+        >>> import json
+        >>> from evrctl.models import DoubleIntegrator
+        >>> d = DoubleIntegrator().simulate([0.0, 1.0], [1.0, 1.0]).to_dict()
+        >>> d["outputs"], len(json.dumps(d)) > 0
+        ([[0.0, 0.5]], True)
+        """
+        return {
+            "time": self.time.tolist(),
+            "states": self.states.tolist(),
+            "outputs": self.outputs.tolist(),
+            "inputs": self.inputs.tolist(),
+            "state_labels": list(self.state_labels),
+            "output_labels": list(self.output_labels),
+            "input_labels": list(self.input_labels),
+            "hold": self.hold,
+            "model": self.model,
+        }
+
+    def plot(self, *, states: bool = False) -> Any:
+        """Plot outputs (and inputs) against time; return the matplotlib Figure.
+
+        Parameters
+        ----------
+        states : bool, default False
+            Plot every state instead of only the outputs.
+
+        Examples
+        --------
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> from evrctl.models import DoubleIntegrator
+        >>> fig = DoubleIntegrator().simulate([0.0, 0.5, 1.0], [1.0, 1.0, 1.0]).plot()
+        >>> len(fig.axes)
+        2
+        """
+        import matplotlib.pyplot as plt
+
+        fig, (ax_y, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(7.0, 5.0))
+        ys, labels = (
+            (self.states, self.state_labels) if states else (self.outputs, self.output_labels)
+        )
+        for y, label in zip(ys, labels, strict=True):
+            ax_y.plot(self.time, y, label=label)
+        ax_y.set_ylabel("states" if states else "outputs")
+        ax_y.legend(loc="best", fontsize="small")
+        ds = "steps-post" if self.hold == "zoh" else "default"
+        for uu, label in zip(self.inputs, self.input_labels, strict=True):
+            ax_u.plot(self.time, uu, label=label, drawstyle=ds)
+        ax_u.set_ylabel("inputs")
+        ax_u.set_xlabel("time (s)")
+        ax_u.legend(loc="best", fontsize="small")
+        ax_y.set_title(self.model or "simulation")
+        fig.tight_layout()
+        return fig
