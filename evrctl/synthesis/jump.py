@@ -1,0 +1,795 @@
+"""Uncalibrated jumping: launch velocity from projectile motion and the launch OCP.
+
+Everything here is in the *embodied unit* of the leg actuator (distance divided by the DC
+gain of the identified acceleration impulse response, see eq. (dcgainscale)): the robot
+knows the gap ``d`` and the gravitational bias ``g_b`` in that unit from
+:func:`evrctl.fit_impulse_response`, never in metres.
+
+:func:`launch_velocity` solves the projectile equations of the paper's Methods
+("Uncalibrated jumping") for a launch at an angle ``theta`` from the vertical onto a
+landing point at the same height::
+
+    t_land = sqrt(2 d / (g tan(theta)))        v_l = d / (t_land sin(theta))
+
+:func:`plan_jump` solves the terminally constrained optimal control problem of
+eq. (jumpingcontrol)::
+
+    min_u  int_0^T (du/dt)^2 dt
+    s.t.   int_0^T (g*u)(t) dt = v_l,   int_0^T int_0^s (g*u) = d_m,
+           u(0) = u(T) = 0,   u >= 0   (and optionally u <= u_max)
+
+on a grid of ``N = T / dt`` intervals with ``u`` **held constant over each interval**
+(zero-order hold, as a simulator or a 1 kHz motor loop applies it). The end velocity and
+displacement are *exact* linear functions of the held values: with ``G1, G2, G3`` the
+first, second and third integrals of the impulse response ``g``, the value held on
+``[t_k, t_k+1)`` contributes ``G2(T - t_k) - G2(T - t_k+1)`` to the end velocity and
+``G3(T - t_k) - G3(T - t_k+1)`` to the end displacement. ``G1..G3`` are computed
+analytically for :class:`~evrctl.models.LaggedActuator` and
+:class:`~evrctl.models.DoubleIntegrator`, and otherwise by 8-point Gauss-Legendre
+quadrature on every interval with exact polynomial-moment recursions (exact for
+piecewise-polynomial ``g`` of degree < 16 on the grid, ~1e-15 relative for exponentials
+with time constants of a few ``dt``).
+
+The QP is built once with CasADi's ``qpsol`` for every ``(number of intervals, objective,
+solver)`` and cached; the response vectors are *parameters* of the compiled problem, so
+planning again for a new impulse response, speed or stroke only re-solves it.
+
+Sign and timing conventions
+---------------------------
+``JumpPlan.u[k]`` is held over ``[t[k], t[k+1])``; ``u[0] = 0`` and ``u[N] = 0`` is the
+value at ``T`` (the legs are switched off from ``T`` on, as in the paper). ``u`` is the
+input *above* the level that balances gravity: execute ``plan.command(bias)`` with
+``bias = cos(theta) * g_b`` (the paper's ``u + cos(theta) g_b``). Predicted acceleration,
+velocity and displacement start from rest at ``t = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from evrctl.exceptions import (
+    ArgumentError,
+    ArgumentTypeError,
+    EstimationError,
+    InfeasibleJump,
+    NonFiniteError,
+    ShapeError,
+)
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "JumpPlan",
+    "LaunchVelocity",
+    "clear_plan_cache",
+    "launch_velocity",
+    "plan_jump",
+    "response_integrals",
+]
+
+FloatArray = NDArray[np.float64]
+Objective = Literal["smooth", "total_variation"]
+
+_SOLVERS = ("proxqp", "qpoases", "osqp", "qrqp", "highs")
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
+
+
+# --------------------------------------------------------------------------------------
+# projectile motion
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LaunchVelocity:
+    """Launch speed and flight time that carry the body across a level gap.
+
+    Unpacks as ``speed, flight_time = launch_velocity(...)``.
+
+    Attributes
+    ----------
+    speed : float
+        Launch speed ``v_l`` along the launch direction (embodied units per second).
+    flight_time : float
+        Time from launch to landing ``t_land`` (s).
+    angle : float
+        Launch angle from the vertical (rad).
+    distance, gravity : float
+        The horizontal gap and the gravitational acceleration used (embodied units).
+    """
+
+    speed: float
+    flight_time: float
+    angle: float
+    distance: float
+    gravity: float
+
+    @property
+    def vertical(self) -> float:
+        """Vertical component of the launch velocity, ``v_l cos(angle)``."""
+        return self.speed * math.cos(self.angle)
+
+    @property
+    def horizontal(self) -> float:
+        """Horizontal component of the launch velocity, ``v_l sin(angle)``."""
+        return self.speed * math.sin(self.angle)
+
+    def __iter__(self) -> Iterator[float]:
+        return iter((self.speed, self.flight_time))
+
+    def summary(self) -> str:
+        """Text table of the launch."""
+        rows = [
+            ("distance", self.distance),
+            ("gravity", self.gravity),
+            ("angle from vertical (deg)", math.degrees(self.angle)),
+            ("launch speed", self.speed),
+            ("  vertical", self.vertical),
+            ("  horizontal", self.horizontal),
+            ("flight time (s)", self.flight_time),
+        ]
+        return "LaunchVelocity\n" + "\n".join(f"  {k:<27s} {v:12.6g}" for k, v in rows)
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON-safe dictionary of the fields."""
+        return {
+            "speed": float(self.speed),
+            "flight_time": float(self.flight_time),
+            "angle": float(self.angle),
+            "distance": float(self.distance),
+            "gravity": float(self.gravity),
+        }
+
+
+def _positive(name: str, value: Any) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ArgumentTypeError(name, f"{name} must be a real number, got {value!r}") from exc
+    if not math.isfinite(x):
+        raise NonFiniteError(name, None, f"{name} must be finite, got {x}")
+    if x <= 0.0:
+        raise ArgumentError(name, None, f"{name} must be positive, got {x}")
+    return x
+
+
+def launch_velocity(
+    distance: float, gravity: float, angle: float, *, degrees: bool = False
+) -> LaunchVelocity:
+    """Launch speed and flight time for a jump across a level gap.
+
+    Solves the projectile equations of the paper's Methods for a launch at ``angle``
+    from the **vertical** onto a landing point at the launch height:
+    ``0 = t v cos(angle) - g t^2 / 2`` and ``distance = t v sin(angle)``, i.e.
+    ``t_land = sqrt(2 d / (g tan(angle)))`` and ``v_l = d / (t_land sin(angle))``.
+    Any consistent unit works; with the identified embodied distance and gravity the
+    speed is in the embodied unit of the actuator.
+
+    Parameters
+    ----------
+    distance : float
+        Horizontal gap to cover (> 0).
+    gravity : float
+        Gravitational acceleration in the same unit (> 0), e.g. ``imp.gravity``.
+    angle : float
+        Launch angle from the vertical, in radians unless ``degrees=True``; must lie in
+        ``(0, 90)`` degrees.
+    degrees : bool, default False
+        Interpret ``angle`` in degrees.
+
+    Returns
+    -------
+    LaunchVelocity
+        Frozen result; unpacks as ``(speed, flight_time)``.
+
+    Raises
+    ------
+    ArgumentError
+        Non-positive distance or gravity, or an angle outside ``(0, pi/2)``.
+
+    Examples
+    --------
+    The paper's jumper in embodied units (b = 0.2): d = 15, g_b = 49.05, 20 degrees.
+
+    >>> lv = launch_velocity(15.0, 49.05, 20.0, degrees=True)
+    >>> round(lv.speed, 3), round(lv.flight_time, 4)
+    (33.833, 1.2963)
+    >>> speed, t_land = lv
+    """
+    d = _positive("distance", distance)
+    g = _positive("gravity", gravity)
+    try:
+        th = float(angle)
+    except (TypeError, ValueError) as exc:
+        raise ArgumentTypeError("angle", f"angle must be a real number, got {angle!r}") from exc
+    if degrees:
+        th = math.radians(th)
+    if not (math.isfinite(th) and 0.0 < th < math.pi / 2):
+        unit = "degrees" if degrees else "rad"
+        hint = "" if degrees else " (pass degrees=True for an angle in degrees)"
+        raise ArgumentError(
+            "angle",
+            None,
+            f"angle from the vertical must lie strictly between 0 and 90 degrees, got "
+            f"{angle} {unit}{hint}",
+        )
+    t_land = math.sqrt(2.0 * d / (g * math.tan(th)))
+    speed = d / (t_land * math.sin(th))
+    return LaunchVelocity(speed=speed, flight_time=t_land, angle=th, distance=d, gravity=g)
+
+
+# --------------------------------------------------------------------------------------
+# integrals of the impulse response
+# --------------------------------------------------------------------------------------
+
+
+def _exp_integrals(tau: float, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """G1, G2, G3 of the unit-DC-gain exponential ``exp(-t/tau)/tau``.
+
+    ``G_k(t) = tau^(k-1) (-1)^k [exp(-x) - sum_{n<k} (-x)^n / n!]`` with ``x = t/tau``,
+    evaluated by its Taylor series for small ``x`` to avoid cancellation.
+    """
+    x = t / tau
+    small = x < 0.5
+    xs = np.where(small, x, 0.0)
+    # series sum_{n>=k} (-1)^(n+k) x^n / n!  (positive leading term x^k / k!)
+    s1 = np.zeros_like(x)
+    s2 = np.zeros_like(x)
+    s3 = np.zeros_like(x)
+    term = np.ones_like(x)
+    for n in range(1, 24):
+        term = term * xs / n  # x^n / n!
+        sign = -1.0 if n % 2 == 0 else 1.0  # (-1)^(n+1)
+        s1 += sign * term
+        if n >= 2:
+            s2 += -sign * term
+        if n >= 3:
+            s3 += sign * term
+    em1 = np.expm1(-x)
+    d1 = -em1
+    d2 = x + em1
+    d3 = 0.5 * x * x - x - em1
+    g1 = np.where(small, s1, d1)
+    g2 = tau * np.where(small, s2, d2)
+    g3 = tau * tau * np.where(small, s3, d3)
+    return g1, g2, g3
+
+
+def _quadrature_integrals(
+    g: Callable[[FloatArray], ArrayLike], n: int, dt: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """G1, G2, G3 at ``m dt`` (m = 0..n) by Gauss-Legendre moments on every interval."""
+    r = 0.5 * dt * (_GL_NODES + 1.0)  # nodes in [0, dt]
+    w = 0.5 * dt * _GL_WEIGHTS
+    tt = (np.arange(n)[:, None] * dt + r[None, :]).ravel()
+    vals = np.asarray(g(tt), dtype=float)
+    if vals.size != tt.size:
+        raise ShapeError(
+            "impulse_response",
+            None,
+            f"impulse response returned {vals.size} values for {tt.size} times; it must be "
+            "single-input single-output and vectorised over t",
+        )
+    vals = vals.reshape(n, r.size)
+    if not np.all(np.isfinite(vals)):
+        bad = int(np.argmax(~np.isfinite(vals).all(axis=1)))
+        raise NonFiniteError(
+            "impulse_response", bad, f"impulse response is not finite on interval {bad}"
+        )
+    mu0 = vals @ w
+    mu1 = vals @ (w * r)
+    mu2 = vals @ (w * r * r)
+    g1 = np.zeros(n + 1)
+    g2 = np.zeros(n + 1)
+    g3 = np.zeros(n + 1)
+    # exact Taylor-shift recursions (see module docstring)
+    g1[1:] = np.cumsum(mu0)
+    inc2 = dt * g1[:-1] + dt * mu0 - mu1
+    g2[1:] = np.cumsum(inc2)
+    inc3 = dt * g2[:-1] + 0.5 * dt * dt * g1[:-1] + 0.5 * (dt * dt * mu0 - 2 * dt * mu1 + mu2)
+    g3[1:] = np.cumsum(inc3)
+    return g1, g2, g3
+
+
+def _sampled(values: FloatArray, dt: float) -> Callable[[FloatArray], FloatArray]:
+    tk = np.arange(values.size) * dt
+
+    def g(t: FloatArray) -> FloatArray:
+        return np.interp(t, tk, values, right=0.0)
+
+    return g
+
+
+def response_integrals(
+    impulse_response: Any, n: int, dt: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """First, second and third integrals of an acceleration impulse response.
+
+    Parameters
+    ----------
+    impulse_response : model, ImpulseResponse, callable or array
+        A model with ``.impulse_response(t)`` (``LaggedActuator``, a single-input
+        single-output ``ConvolutionModel``), a ``DoubleIntegrator`` (``g = b delta``), an
+        :class:`~evrctl.models.ImpulseResponse`, a vectorised callable ``g(t)`` or an
+        array of samples ``g(k dt)`` (linearly interpolated, zero after the last sample).
+    n : int
+        Number of intervals.
+    dt : float
+        Interval length (s).
+
+    Returns
+    -------
+    G1, G2, G3 : ndarray, shape (n + 1,)
+        ``int_0^t g``, ``int_0^t (t-s) g(s) ds`` and ``int_0^t (t-s)^2/2 g(s) ds`` at
+        ``t = m dt``: the acceleration, velocity and displacement responses to a unit
+        step of ``u``.
+
+    Examples
+    --------
+    >>> g1, g2, g3 = response_integrals(lambda t: np.exp(-t / 0.1) / 0.1, 250, 1e-3)
+    >>> bool(abs(g1[-1] - (1 - np.exp(-2.5))) < 1e-13)
+    True
+    """
+    cls = type(impulse_response).__name__
+    if cls == "LaggedActuator" and hasattr(impulse_response, "tau"):
+        t = np.arange(n + 1, dtype=np.float64) * dt
+        b = float(impulse_response.b)
+        g1, g2, g3 = _exp_integrals(float(impulse_response.tau), t)
+        return b * g1, b * g2, b * g3
+    if cls == "DoubleIntegrator" and hasattr(impulse_response, "b"):
+        if int(getattr(impulse_response, "axes", 1)) != 1:
+            raise ShapeError("impulse_response", None, "plan_jump needs a single-axis model")
+        t = np.arange(n + 1, dtype=np.float64) * dt
+        b = float(impulse_response.b)
+        return b * np.ones(n + 1), b * t, b * 0.5 * t * t
+    if isinstance(impulse_response, (list, tuple, np.ndarray)):
+        arr = np.asarray(impulse_response, dtype=float)
+        if arr.ndim != 1 or arr.size < 2:
+            raise ShapeError(
+                "impulse_response",
+                None,
+                f"a sampled impulse response must be 1-D with >= 2 samples, got {arr.shape}",
+            )
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.argmax(~np.isfinite(arr)))
+            raise NonFiniteError("impulse_response", bad, f"impulse_response[{bad}] is not finite")
+        return _quadrature_integrals(_sampled(arr, dt), n, dt)
+    method = getattr(impulse_response, "impulse_response", None)
+    if callable(method):
+
+        def g_model(t: FloatArray) -> FloatArray:
+            return np.asarray(method(t), dtype=float).reshape(-1)
+
+        return _quadrature_integrals(g_model, n, dt)
+    if callable(impulse_response):
+        return _quadrature_integrals(impulse_response, n, dt)
+    raise ArgumentTypeError(
+        "impulse_response",
+        f"impulse_response must be a model with .impulse_response(t), an ImpulseResponse, a "
+        f"callable g(t) or an array of samples, got {cls}",
+    )
+
+
+# --------------------------------------------------------------------------------------
+# the plan
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class JumpPlan:
+    """Open-loop launch input from eq. (jumpingcontrol) and its predicted motion.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N + 1,)
+        Grid ``k dt``; ``t[-1] = duration``.
+    u : ndarray, shape (N + 1,)
+        Input above the gravity-balancing level; ``u[k]`` is held on ``[t[k], t[k+1])``,
+        ``u[0] = u[N] = 0``.
+    acceleration, velocity, position : ndarray, shape (N + 1,)
+        Predicted motion at ``t`` from rest (exact for the held input).
+    v_launch, stroke, duration, dt : float
+        The request.
+    objective : str
+        ``"smooth"`` (``int (du/dt)^2``) or ``"total_variation"`` (``int |du/dt|``).
+    objective_value : float
+        Optimal value of the continuous-time objective for the held input
+        (``sum (du)^2 / dt`` or ``sum |du|``).
+    solver : str
+        The QP/LP solver that ran.
+    stats : mapping
+        Solver status, iteration count, solve time and whether the compiled problem
+        came from the cache.
+    """
+
+    t: FloatArray
+    u: FloatArray
+    acceleration: FloatArray
+    velocity: FloatArray
+    position: FloatArray
+    v_launch: float
+    stroke: float
+    duration: float
+    dt: float
+    objective: str
+    objective_value: float
+    solver: str
+    stats: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def end_velocity(self) -> float:
+        """Predicted velocity at ``duration``."""
+        return float(self.velocity[-1])
+
+    @property
+    def end_position(self) -> float:
+        """Predicted displacement at ``duration``."""
+        return float(self.position[-1])
+
+    def command(self, bias: float = 0.0) -> FloatArray:
+        """Input to execute: ``u + bias`` (e.g. ``bias = cos(theta) * g_b``)."""
+        return self.u + float(bias)
+
+    def summary(self) -> str:
+        """Text table of the plan."""
+        rows: list[tuple[str, str]] = [
+            ("objective", self.objective),
+            ("solver", self.solver),
+            ("status", str(self.stats.get("status", ""))),
+            ("duration (s)", f"{self.duration:.6g}"),
+            ("dt (s)", f"{self.dt:.6g}"),
+            ("requested v_launch", f"{self.v_launch:.6g}"),
+            ("predicted end velocity", f"{self.end_velocity:.9g}"),
+            ("requested stroke", f"{self.stroke:.6g}"),
+            ("predicted end position", f"{self.end_position:.9g}"),
+            ("peak u", f"{float(np.max(self.u)):.6g}"),
+            ("objective value", f"{self.objective_value:.6g}"),
+            ("solve time (ms)", f"{1e3 * float(self.stats.get('solve_time', float('nan'))):.3g}"),
+        ]
+        return "JumpPlan\n" + "\n".join(f"  {k:<24s} {v}" for k, v in rows)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary (arrays become lists)."""
+        stats = {
+            k: (v if isinstance(v, (str, bool, int)) or v is None else float(v))
+            for k, v in self.stats.items()
+        }
+        return {
+            "t": self.t.tolist(),
+            "u": self.u.tolist(),
+            "acceleration": self.acceleration.tolist(),
+            "velocity": self.velocity.tolist(),
+            "position": self.position.tolist(),
+            "v_launch": float(self.v_launch),
+            "stroke": float(self.stroke),
+            "duration": float(self.duration),
+            "dt": float(self.dt),
+            "objective": self.objective,
+            "objective_value": float(self.objective_value),
+            "solver": self.solver,
+            "stats": stats,
+        }
+
+    def plot(self) -> Figure:
+        """Input, acceleration, velocity and displacement against time."""
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(4, 1, sharex=True, figsize=(6.0, 7.0))
+        axes[0].step(self.t, self.u, where="post")
+        axes[0].set_ylabel("u (held)")
+        axes[1].plot(self.t, self.acceleration)
+        axes[1].set_ylabel("acceleration")
+        axes[2].plot(self.t, self.velocity)
+        axes[2].axhline(self.v_launch, ls="--", color="k", lw=0.8)
+        axes[2].set_ylabel("velocity")
+        axes[3].plot(self.t, self.position)
+        axes[3].axhline(self.stroke, ls="--", color="k", lw=0.8)
+        axes[3].set_ylabel("displacement")
+        axes[3].set_xlabel("t (s)")
+        axes[0].set_title(f"plan_jump ({self.objective}, {self.solver})")
+        fig.tight_layout()
+        return fig
+
+
+# --------------------------------------------------------------------------------------
+# compiled QP cache
+# --------------------------------------------------------------------------------------
+
+_CACHE: dict[tuple[int, str, str], Any] = {}
+
+
+def clear_plan_cache() -> None:
+    """Forget every compiled jump QP (they are rebuilt on the next :func:`plan_jump`)."""
+    _CACHE.clear()
+
+
+def _solver_options(solver: str) -> dict[str, Any]:
+    opts: dict[str, Any] = {"error_on_fail": False, "print_time": False}
+    if solver == "proxqp":
+        opts["proxqp"] = {"eps_abs": 1e-11, "eps_rel": 0.0, "max_iter": 20000, "verbose": False}
+    elif solver == "qpoases":
+        opts["printLevel"] = "none"
+    elif solver == "osqp":
+        opts["osqp"] = {
+            "eps_abs": 1e-12,
+            "eps_rel": 1e-12,
+            "max_iter": 200000,
+            "verbose": False,
+            "polish": True,
+        }
+    elif solver == "qrqp":
+        opts.update(print_iter=False, print_header=False, print_info=False)
+    elif solver == "highs":
+        opts["highs"] = {"output_flag": False}
+    return opts
+
+
+def _compiled(n: int, objective: str, solver: str) -> tuple[Any, bool]:
+    """The CasADi ``qpsol`` for ``n`` intervals; decision = interior values u[1..n-1]."""
+    key = (n, objective, solver)
+    hit = key in _CACHE
+    if not hit:
+        import casadi as ca
+
+        m = n - 1
+        u = ca.SX.sym("u", m)
+        p = ca.SX.sym("p", 2 * m)
+        # first differences including the fixed end values u[0] = u[n] = 0
+        du = ca.vertcat(u[0], u[1:] - u[:-1], -u[m - 1])
+        rows = [ca.dot(p[:m], u), ca.dot(p[m:], u)]
+        if objective == "smooth":
+            x = u
+            f = ca.sumsqr(du)
+            g = ca.vertcat(*rows)
+        else:
+            s = ca.SX.sym("s", n)
+            x = ca.vertcat(u, s)
+            f = ca.sum1(s)
+            g = ca.vertcat(*rows, s - du, s + du)
+        _CACHE[key] = ca.qpsol(
+            f"plan_jump_{objective}_{n}",
+            solver,
+            {"x": x, "p": p, "f": f, "g": g},
+            _solver_options(solver),
+        )
+    return _CACHE[key], hit
+
+
+def _achievable_range(
+    wv: FloatArray, wp: FloatArray, stroke: float, u_max: float | None
+) -> tuple[float, float]:
+    """Smallest and largest end velocity reachable with end displacement ``stroke``."""
+    usable = np.arange(1, wv.size - 1)  # u[0] = u[N] = 0
+    if u_max is None:
+        ratio = wp[usable] / wv[usable]
+        ok = np.isfinite(ratio) & (wv[usable] > 0)
+        if not np.any(ok):
+            return (math.nan, math.nan)
+        return (stroke / float(np.max(ratio[ok])), stroke / float(np.min(ratio[ok])))
+    from scipy.optimize import linprog
+
+    bounds = [(0.0, 0.0)] + [(0.0, u_max)] * (wv.size - 2) + [(0.0, 0.0)]
+    out = []
+    for sign in (1.0, -1.0):
+        res = linprog(sign * wv, A_eq=wp[None, :], b_eq=[stroke], bounds=bounds, method="highs")
+        out.append(sign * float(res.fun) if res.status == 0 else math.nan)
+    return (out[0], out[1])
+
+
+def _raise_infeasible(
+    v_launch: float,
+    stroke: float,
+    duration: float,
+    u_max: float | None,
+    lo: float,
+    hi: float,
+) -> None:
+    limit = f", u_max={u_max:g}" if u_max is not None else ""
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise InfeasibleJump(
+            f"no input with u >= 0{limit} reaches displacement stroke={stroke:g} within "
+            f"duration={duration:g} s; increase duration or u_max, or shorten the stroke",
+            achievable=0.0,
+            requested=v_launch,
+        )
+    if v_launch > hi:
+        raise InfeasibleJump(
+            f"cannot reach v_launch={v_launch:g} over stroke={stroke:g} in duration="
+            f"{duration:g} s{limit}: the fastest achievable launch speed is {hi:.6g} "
+            f"(achievable range [{lo:.6g}, {hi:.6g}]); lengthen the stroke or the duration, "
+            "or raise u_max",
+            achievable=hi,
+            requested=v_launch,
+        )
+    raise InfeasibleJump(
+        f"cannot launch as slowly as v_launch={v_launch:g} with stroke={stroke:g} in duration="
+        f"{duration:g} s{limit}: with u >= 0 the slowest launch that covers the stroke is "
+        f"{lo:.6g} (achievable range [{lo:.6g}, {hi:.6g}]); shorten the stroke or the duration",
+        achievable=lo,
+        requested=v_launch,
+    )
+
+
+def plan_jump(
+    impulse_response: Any,
+    v_launch: float,
+    stroke: float,
+    duration: float = 0.25,
+    dt: float = 1e-3,
+    *,
+    objective: Objective = "smooth",
+    u_max: float | None = None,
+    solver: str | None = None,
+) -> JumpPlan:
+    """Plan the open-loop launch input of eq. (jumpingcontrol).
+
+    Finds ``u >= 0`` (optionally ``<= u_max``), held constant over each ``dt``, with
+    ``u(0) = u(T) = 0``, that brings the body from rest to velocity ``v_launch`` exactly
+    when it has moved ``stroke`` (the distance oscillated over during the measurement),
+    at ``T = duration``, with minimum ``int (du/dt)^2`` (``objective="smooth"``, the paper)
+    or minimum total variation ``int |du/dt|`` (``"total_variation"``, an LP).
+
+    The problem is compiled with CasADi ``qpsol`` once per (number of intervals,
+    objective, solver) and cached; the impulse response enters only through parameter
+    vectors, so repeated plans cost one solve (about a millisecond for the default
+    250 intervals with proxqp).
+
+    Parameters
+    ----------
+    impulse_response : model, ImpulseResponse, callable or array
+        Acceleration impulse response of the actuator in embodied units (DC gain 1 for an
+        identified model): a ``LaggedActuator`` or ``DoubleIntegrator`` (exact integrals),
+        a SISO ``ConvolutionModel`` or anything with ``.impulse_response(t)``, an
+        ``ImpulseResponse``, a vectorised callable ``g(t)``, or samples ``g(k dt)``. See
+        :func:`response_integrals`.
+    v_launch : float
+        Launch speed to reach at ``duration`` (> 0), e.g. ``launch_velocity(...).speed``.
+    stroke : float
+        Displacement at which ``v_launch`` must be reached (> 0).
+    duration : float, default 0.25
+        Push duration ``T`` (s); must be a whole number of ``dt``.
+    dt : float, default 1e-3
+        Hold interval (s).
+    objective : {"smooth", "total_variation"}, default "smooth"
+        Cost on the input's rate of change.
+    u_max : float, optional
+        Upper bound on ``u`` (above the gravity-balancing level).
+    solver : str, optional
+        CasADi conic plugin: ``"proxqp"`` (default for ``"smooth"``), ``"highs"``
+        (default for ``"total_variation"``), ``"qpoases"``, ``"osqp"`` or ``"qrqp"``.
+
+    Returns
+    -------
+    JumpPlan
+
+    Raises
+    ------
+    InfeasibleJump
+        The duration, stroke and ``u_max`` cannot deliver ``v_launch``; the message and
+        ``.achievable`` give the nearest achievable launch speed.
+    EstimationError
+        The solver failed on a feasible problem (status in the message).
+    ArgumentError, ArgumentTypeError
+        Invalid arguments.
+
+    Examples
+    --------
+    >>> from evrctl.synthesis.jump import plan_jump
+    >>> g = lambda t: np.exp(-t / 0.1) / 0.1          # unit-DC-gain lag, tau = 0.1 s
+    >>> plan = plan_jump(g, v_launch=33.8, stroke=1.25)
+    >>> round(plan.end_velocity, 6), round(plan.end_position, 6)
+    (33.8, 1.25)
+    >>> bool(plan.u.min() >= 0), float(plan.u[0]), float(plan.u[-1])
+    (True, 0.0, 0.0)
+    """
+    v_l = _positive("v_launch", v_launch)
+    d_m = _positive("stroke", stroke)
+    T = _positive("duration", duration)
+    h = _positive("dt", dt)
+    n = round(T / h)
+    if n < 3 or abs(n * h - T) > 1e-9 * T:
+        raise ArgumentError(
+            "duration",
+            None,
+            f"duration={T:g} must be a whole number (>= 3) of dt={h:g} intervals",
+        )
+    if objective not in ("smooth", "total_variation"):
+        raise ArgumentError(
+            "objective", None, f"objective must be 'smooth' or 'total_variation', got {objective!r}"
+        )
+    umax = None if u_max is None else _positive("u_max", u_max)
+    name = solver if solver is not None else ("proxqp" if objective == "smooth" else "highs")
+    if name not in _SOLVERS:
+        raise ArgumentError("solver", None, f"solver must be one of {_SOLVERS}, got {name!r}")
+
+    g1, g2, g3 = response_integrals(impulse_response, n, h)
+    nu = n + 1
+    k = np.arange(n)
+    wv = np.zeros(nu)
+    wp = np.zeros(nu)
+    wv[:n] = g2[n - k] - g2[n - k - 1]
+    wp[:n] = g3[n - k] - g3[n - k - 1]
+
+    lo, hi = _achievable_range(wv, wp, d_m, None)
+    if not (math.isfinite(lo) and lo <= v_l * (1 + 1e-12) and v_l <= hi * (1 + 1e-12)):
+        _raise_infeasible(v_l, d_m, T, umax, lo, hi)
+
+    # scale so that the decision variable and both constraint rows are O(1)
+    m = n - 1
+    u_scale = v_l / float(np.sum(wv))
+    params = np.concatenate([wv[1:n] * (u_scale / v_l), wp[1:n] * (u_scale / d_m)])
+    lbx = np.zeros(m)
+    ubx = np.full(m, np.inf if umax is None else umax / u_scale)
+    lbg = ubg = np.ones(2)
+    if objective == "total_variation":
+        lbx = np.concatenate([lbx, np.zeros(n)])
+        ubx = np.concatenate([ubx, np.full(n, np.inf)])
+        lbg = np.concatenate([lbg, np.zeros(2 * n)])
+        ubg = np.concatenate([ubg, np.full(2 * n, np.inf)])
+
+    qp, cached = _compiled(n, objective, name)
+    t0 = time.perf_counter()
+    sol = qp(p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    elapsed = time.perf_counter() - t0
+    st = qp.stats()
+    x = np.asarray(sol["x"], dtype=float).ravel()
+    u = np.zeros(nu)
+    u[1:n] = np.clip(x[:m], 0.0, None) * u_scale
+    if umax is not None:
+        u = np.minimum(u, umax)
+    v_end = float(wv @ u)
+    p_end = float(wp @ u)
+    residual = max(abs(v_end / v_l - 1.0), abs(p_end / d_m - 1.0))
+    if not st.get("success", False) or residual > 1e-7:
+        if umax is not None:
+            lo, hi = _achievable_range(wv, wp, d_m, umax)
+            if not (lo <= v_l * (1 + 1e-9) and v_l <= hi * (1 - 1e-9)):
+                _raise_infeasible(v_l, d_m, T, umax, lo, hi)
+        raise EstimationError(
+            f"jump QP solver {name!r} failed: status {st.get('return_status')!r}, relative "
+            f"terminal residual {residual:.3g}",
+            status=str(st.get("return_status")),
+            solver=name,
+        )
+
+    du = np.diff(u)
+    value = float(du @ du / h) if objective == "smooth" else float(np.sum(np.abs(du)))
+    w1 = g1[1:] - g1[:-1]
+    w2 = g2[1:] - g2[:-1]
+    w3 = g3[1:] - g3[:-1]
+    acc = np.zeros(nu)
+    vel = np.zeros(nu)
+    pos = np.zeros(nu)
+    acc[1:] = np.convolve(u[:n], w1)[:n]
+    vel[1:] = np.convolve(u[:n], w2)[:n]
+    pos[1:] = np.convolve(u[:n], w3)[:n]
+    stats = {
+        "status": str(st.get("return_status", "")),
+        "success": bool(st.get("success", False)),
+        "iterations": int(st.get("iter_count", -1)) if st.get("iter_count") is not None else -1,
+        "solve_time": elapsed,
+        "cached": cached,
+        "relative_residual": residual,
+    }
+    return JumpPlan(
+        t=np.arange(nu, dtype=np.float64) * h,
+        u=u,
+        acceleration=acc,
+        velocity=vel,
+        position=pos,
+        v_launch=v_l,
+        stroke=d_m,
+        duration=T,
+        dt=h,
+        objective=objective,
+        objective_value=value,
+        solver=name,
+        stats=stats,
+    )

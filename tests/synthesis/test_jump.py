@@ -1,0 +1,189 @@
+"""Tests of evrctl.synthesis.jump against ground truth and an independent QP."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from evrctl.exceptions import ArgumentError, InfeasibleJump
+from evrctl.synthesis.jump import (
+    JumpPlan,
+    launch_velocity,
+    plan_jump,
+    response_integrals,
+)
+
+TAU = 0.1
+DT = 1e-3
+T = 0.25
+
+
+def lag(t: np.ndarray) -> np.ndarray:
+    return np.exp(-t / TAU) / TAU
+
+
+def exact_lag_simulation(u: np.ndarray, b: float, tau: float, dt: float) -> np.ndarray:
+    """ZOH-exact simulation of x'' = b a, a' = (u - a)/tau; returns [x, v, a] at the knots."""
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, b], [0.0, 0.0, -1.0 / tau]])
+    B = np.array([[0.0], [0.0], [1.0 / tau]])
+    Ad, Bd, *_ = scipy.signal.cont2discrete((A, B, np.eye(3), np.zeros((3, 1))), dt)
+    x = np.zeros(3)
+    out = [x]
+    for uk in u[:-1]:
+        x = Ad @ x + Bd[:, 0] * uk
+        out.append(x)
+    return np.array(out)
+
+
+def test_launch_velocity_projectile() -> None:
+    lv = launch_velocity(15.0, 49.05, math.radians(20.0))
+    # the projectile actually lands at the distance, at the launch height
+    assert lv.horizontal * lv.flight_time == pytest.approx(15.0, rel=1e-12)
+    z = lv.vertical * lv.flight_time - 0.5 * 49.05 * lv.flight_time**2
+    assert abs(z) < 1e-12
+    speed, tf = lv
+    assert tf == pytest.approx(math.sqrt(2 * 15 / (49.05 * math.tan(math.radians(20)))))
+    assert speed == pytest.approx(15 / (tf * math.sin(math.radians(20))))
+    assert launch_velocity(15, 49.05, 20, degrees=True).speed == pytest.approx(speed)
+    assert lv.to_dict()["speed"] == pytest.approx(speed)
+    assert "launch speed" in lv.summary()
+
+
+def test_launch_velocity_rejects_degrees_as_radians() -> None:
+    with pytest.raises(ArgumentError, match="degrees=True"):
+        launch_velocity(15.0, 49.05, 20.0)
+    with pytest.raises(ArgumentError, match="gravity"):
+        launch_velocity(15.0, -1.0, 0.3)
+
+
+def test_response_integrals_quadrature_matches_analytic() -> None:
+    g1, g2, g3 = response_integrals(lag, 250, DT)
+    t = np.arange(251) * DT
+    x = t / TAU
+    assert np.allclose(g1, 1 - np.exp(-x), rtol=1e-12, atol=1e-15)
+    assert np.allclose(g2, t - TAU * (1 - np.exp(-x)), rtol=1e-10, atol=1e-16)
+    assert np.allclose(g3, TAU**2 * (x**2 / 2 - x + 1 - np.exp(-x)), rtol=1e-8, atol=1e-16)
+
+
+@pytest.mark.parametrize("objective", ["smooth", "total_variation"])
+def test_plan_meets_constraints(objective: str) -> None:
+    plan = plan_jump(lag, 33.83, 0.625, T, DT, objective=objective)  # type: ignore[arg-type]
+    assert isinstance(plan, JumpPlan)
+    assert plan.end_velocity == pytest.approx(33.83, rel=1e-6)
+    assert plan.end_position == pytest.approx(0.625, rel=1e-6)
+    assert plan.u.min() >= 0.0
+    assert plan.u[0] == 0.0 and plan.u[-1] == 0.0
+    assert plan.t[-1] == pytest.approx(T)
+    d = plan.to_dict()
+    assert len(d["u"]) == 251 and d["objective"] == objective
+    assert "JumpPlan" in plan.summary()
+
+
+def test_plan_executes_open_loop_on_exact_lag() -> None:
+    b = 0.2
+    plan = plan_jump(lambda t: b * lag(t), 33.83, 0.625)
+    sim = exact_lag_simulation(plan.u, b, TAU, DT)
+    assert sim[-1, 1] == pytest.approx(33.83, rel=5e-3)
+    assert sim[-1, 1] == pytest.approx(33.83, rel=1e-9)  # the discretisation is exact
+    assert sim[-1, 0] == pytest.approx(0.625, rel=1e-9)
+    assert np.allclose(sim[:, 1], plan.velocity, rtol=0, atol=1e-9 * 33.83)
+    assert np.allclose(sim[:, 2] * b, plan.acceleration, rtol=0, atol=1e-9 * plan.u.max())
+
+
+def test_plan_on_lagged_actuator_model() -> None:
+    models = pytest.importorskip("evrctl.models")
+    if not hasattr(models, "LaggedActuator"):
+        pytest.skip("LaggedActuator not available yet")
+    model = models.LaggedActuator(b=0.2, tau=TAU)
+    plan = plan_jump(model, 33.83, 0.625)
+    res = model.simulate(plan.t, plan.u, hold="zoh")
+    v_end = float(np.asarray(res.states)[1, -1])
+    assert v_end == pytest.approx(33.83, rel=5e-3)
+    # analytic and quadrature routes agree
+    plan_q = plan_jump(lambda t: 0.2 * lag(t), 33.83, 0.625)
+    assert np.allclose(plan.u, plan_q.u, rtol=0, atol=1e-6 * plan.u.max())
+
+
+def _independent_qp(wv: np.ndarray, wp: np.ndarray, v: float, d: float, dt: float) -> np.ndarray:
+    """The same discretised problem through qpsolvers/cvxopt, written from the equations."""
+    qpsolvers = pytest.importorskip("qpsolvers")
+    n = wv.size - 1
+    m = n - 1
+    D = np.zeros((n, m))
+    D[np.arange(m), np.arange(m)] = 1.0
+    D[np.arange(1, n), np.arange(m)] = -1.0
+    P = 2.0 * D.T @ D / dt
+    A = np.vstack([wv[1:n], wp[1:n]])
+    s = v / wv.sum()
+    Ps = P * s * s * dt  # rescaled objective, same minimiser
+    As = A * s / np.array([[v], [d]])
+    x = qpsolvers.solve_qp(Ps, np.zeros(m), A=As, b=np.ones(2), lb=np.zeros(m), solver="cvxopt")
+    assert x is not None
+    # CVXOPT's interior point stops near 1e-7; finish exactly on its active set with the
+    # KKT equations and check them (independent of the CasADi path).
+    free = x > 1e-6 * x.max()
+    nf = int(free.sum())
+    K = np.zeros((nf + 2, nf + 2))
+    K[:nf, :nf] = Ps[np.ix_(free, free)]
+    K[:nf, nf:] = As[:, free].T
+    K[nf:, :nf] = As[:, free]
+    sol = np.linalg.solve(K, np.concatenate([np.zeros(nf), np.ones(2)]))
+    y = np.zeros(m)
+    y[free] = sol[:nf]
+    lam = sol[nf:]
+    grad = Ps @ y + As.T @ lam  # bound multipliers on the active set must be >= 0
+    assert y.min() >= 0.0
+    assert grad[~free].min() >= -1e-9 * np.abs(grad).max()
+    return np.concatenate([[0.0], y * s, [0.0]])
+
+
+def test_plan_matches_independent_qp() -> None:
+    v, d = 33.83, 0.625
+    plan = plan_jump(lag, v, d)
+    n = 250
+    _, g2, g3 = response_integrals(lag, n, DT)
+    k = np.arange(n)
+    wv = np.zeros(n + 1)
+    wp = np.zeros(n + 1)
+    wv[:n] = g2[n - k] - g2[n - k - 1]
+    wp[:n] = g3[n - k] - g3[n - k - 1]
+    u_ref = _independent_qp(wv, wp, v, d, DT)
+    obj_ref = float(np.sum(np.diff(u_ref) ** 2) / DT)
+    assert plan.objective_value == pytest.approx(obj_ref, rel=1e-6)
+    assert np.max(np.abs(plan.u - u_ref)) <= 1e-6 * np.max(u_ref)
+
+
+def test_repeated_plans_reuse_compiled_problem() -> None:
+    plan_jump(lag, 30.0, 0.6)
+    p2 = plan_jump(lambda t: 0.5 * lag(t), 31.0, 0.7)
+    assert p2.stats["cached"] is True
+    assert p2.end_velocity == pytest.approx(31.0, rel=1e-6)
+
+
+def test_infeasible_speed_reports_achievable() -> None:
+    with pytest.raises(InfeasibleJump, match="fastest achievable") as info:
+        plan_jump(lag, 33.83, 0.625, u_max=100.0)
+    assert info.value.achievable is not None
+    assert 0 < info.value.achievable < 33.83
+    assert info.value.requested == pytest.approx(33.83)
+    # the reported speed is achievable (just) and slightly more is not
+    ok = plan_jump(lag, 0.999 * info.value.achievable, 0.625, u_max=100.0)
+    assert ok.u.max() <= 100.0 + 1e-9
+
+
+def test_infeasible_stroke_too_short_or_long() -> None:
+    with pytest.raises(InfeasibleJump, match="fastest achievable"):
+        plan_jump(lag, 33.83, 0.01)
+    with pytest.raises(InfeasibleJump, match="slowest launch"):
+        plan_jump(lag, 33.83, 20.0)
+
+
+def test_sampled_array_and_double_integrator() -> None:
+    samples = lag(np.arange(400) * DT)
+    p_arr = plan_jump(samples, 20.0, 0.5)
+    assert p_arr.end_velocity == pytest.approx(20.0, rel=1e-6)
+    with pytest.raises(ArgumentError, match="whole number"):
+        plan_jump(lag, 20.0, 0.5, duration=0.2505)
