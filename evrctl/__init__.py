@@ -19,6 +19,7 @@ from evrctl.exceptions import (
     PlantError,
     ShapeError,
 )
+from evrctl.hardware import OpenCVCamera, RoboMasterEP
 from evrctl.models import (
     ConvolutionModel,
     DoubleIntegrator,
@@ -46,7 +47,9 @@ __all__ = [
     "LaggedActuator",
     "NonFiniteError",
     "NonIncreasingTimeError",
+    "OpenCVCamera",
     "PlantError",
+    "RoboMasterEP",
     "ShapeError",
     "SimulationResult",
     "__version__",

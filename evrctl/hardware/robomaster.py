@@ -40,6 +40,7 @@ Examples
 from __future__ import annotations
 
 import atexit
+import functools
 import logging
 import math
 import socket
@@ -656,9 +657,9 @@ class RoboMasterEP:
         self._k = 0
         self._thread = threading.Thread(target=self._run, name="robomaster-speed", daemon=True)
         self._thread.start()
-        self._atexit = _close_at_exit
-        self._ref = weakref.ref(self)
-        atexit.register(self._atexit, self._ref)
+        # a per-instance callable: atexit.unregister removes every registration of it
+        self._atexit = functools.partial(_close_at_exit, weakref.ref(self))
+        atexit.register(self._atexit)
 
     # ------------------------------------------------------------------ public API
 
