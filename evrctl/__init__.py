@@ -19,7 +19,7 @@ from evrctl.exceptions import (
     PlantError,
     ShapeError,
 )
-from evrctl.hardware import OpenCVCamera, RoboMasterEP
+from evrctl.hardware import OpenCVCamera, PinholeCamera, RoboMasterEP, TargetTracker
 from evrctl.models import (
     ConvolutionModel,
     DoubleIntegrator,
@@ -48,10 +48,12 @@ __all__ = [
     "NonFiniteError",
     "NonIncreasingTimeError",
     "OpenCVCamera",
+    "PinholeCamera",
     "PlantError",
     "RoboMasterEP",
     "ShapeError",
     "SimulationResult",
+    "TargetTracker",
     "__version__",
     "exceptions",
 ]
