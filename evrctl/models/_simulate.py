@@ -283,6 +283,11 @@ def simulate_lti(
     for g, h in enumerate(reps):
         Phi, G0, G1 = discretize(A, B, h, hold)
         phis.append(Phi)
+        if len(reps) == 1:
+            F[:, 1:] = G0 @ u[:, :-1]
+            if hold == "linear":
+                F[:, 1:] += G1 @ u[:, 1:]
+            break
         idx = np.flatnonzero(labels == g)
         f = G0 @ u[:, idx]
         if hold == "linear":
@@ -294,6 +299,10 @@ def simulate_lti(
 def _recurse(phis: list[FloatArray], labels: NDArray[np.intp], F: FloatArray) -> FloatArray:
     """Solve ``X_0 = F_0``, ``X_{k+1} = phis[labels[k]] X_k + F_{k+1}`` (``F`` is overwritten)."""
     n, N = F.shape
+    if len(phis) == 1 and n > 1:
+        s0 = _trailing_diagonal_start(phis[0])
+        if s0 < n:
+            return _recurse_split(phis[0], s0, F)
     if len(phis) == 1 and n <= _SCAN_MAX_STATES:
         # Hillis-Steele doubling scan: X_k = sum_i Phi^(k-i) F_i in log2(N) passes
         P = phis[0]
@@ -316,6 +325,34 @@ def _recurse(phis: list[FloatArray], labels: NDArray[np.intp], F: FloatArray) ->
         x = phis[labels[k - 1]] @ x + X[:, k]
         X[:, k] = x
     return X
+
+
+def _trailing_diagonal_start(Phi: FloatArray) -> int:
+    """First index of the trailing run of states whose rows of ``Phi`` are diagonal."""
+    off = Phi.copy()
+    np.fill_diagonal(off, 0.0)
+    decoupled = ~off.any(axis=1)
+    s = Phi.shape[0]
+    while s > 0 and decoupled[s - 1]:
+        s -= 1
+    return s
+
+
+def _recurse_split(Phi: FloatArray, s: int, F: FloatArray) -> FloatArray:
+    """Recursion when states ``s:`` are decoupled first-order filters (diagonal rows).
+
+    Each decoupled state is an O(N) first-order IIR filter (``scipy.signal.lfilter``);
+    the leading states are then driven by them.
+    """
+    from scipy.signal import lfilter
+
+    for i in range(s, Phi.shape[0]):
+        F[i] = lfilter([1.0], [1.0, -Phi[i, i]], F[i])
+    if s:
+        F[:s, 1:] += Phi[:s, s:] @ F[s:, :-1]
+        lead = F[:s]
+        lead[...] = _recurse([Phi[:s, :s]], np.zeros(F.shape[1] - 1, dtype=np.intp), lead)
+    return F
 
 
 def simulate_discrete(Ad: FloatArray, Bd: FloatArray, u: FloatArray, x0: FloatArray) -> FloatArray:
