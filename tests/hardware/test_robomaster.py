@@ -419,3 +419,39 @@ def test_opencv_video_file_drives_observations(ep: FakeEP, tmp_path: Any) -> Non
         obs = r.step([0.0, 0.0])
     assert cam.closed
     assert obs.has_frame and obs.phi == pytest.approx(200.0, abs=3.0)
+
+
+def test_closed_loop_frames_from_fake_chassis_through_target_tracker(ep: FakeEP) -> None:
+    """Frames rendered at the fake chassis position; TargetTracker's phi = (z0 - x) / W."""
+    camera_mod = pytest.importorskip("evrctl.hardware.camera")
+    vision_mod = pytest.importorskip("evrctl.hardware.vision")
+    cam = camera_mod.PinholeCamera(320, 180, fov=90.0, fps=30.0, seed=3)
+    z0, width = 1.0, 0.2
+    rendered: list[float] = []
+
+    class ChassisCamera(_Camera):
+        def read(self) -> tuple[float, np.ndarray] | None:
+            got = super().read()
+            if got is None:
+                return None
+            x = ep.position()[0]
+            img = cam.render([camera_mod.Rectangle(0.0, 0.0, z0 - x, width, 0.2, (40, 40, 200))])
+            img[0, 0] = len(rendered) % 256  # frame id in a background pixel
+            rendered.append(x)
+            return got[0], img
+
+    tracker = vision_mod.TargetTracker(
+        "width", hsv_low=(170, 120, 70), hsv_high=(10, 255, 255), fx=cam.fx, cx=cam.cx
+    )
+    with robot(ep, camera=ChassisCamera(), vision=tracker.measure, gain=1.0) as r:
+        r.reset()
+        obs = [r.step([1.0, 0.0]) for _ in range(35)]
+    measured = [o for o in obs if o.phi is not None and o.frame is not None]
+    assert len(measured) >= 15
+    errs: list[float] = []
+    for o in measured:
+        x = rendered[int(o.frame[0, 0, 0])]
+        errs.append(o.phi / ((z0 - x) / width) - 1.0)
+        assert o.phi == pytest.approx((z0 - x) / width, rel=0.005)
+    assert measured[-1].phi < measured[0].phi - 0.2  # the robot approached the target
+    assert float(np.sqrt(np.mean(np.square(errs)))) < 2e-3  # measured 4e-4
