@@ -78,7 +78,8 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 Objective = Literal["smooth", "total_variation"]
 
-_SOLVERS = ("proxqp", "qpoases", "osqp", "qrqp", "highs")
+_CASADI_SOLVERS = ("proxqp", "qpoases", "osqp", "qrqp", "highs")
+_SOLVERS = ("auto", "pdas", *_CASADI_SOLVERS)
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
 
 
@@ -230,7 +231,9 @@ def launch_velocity(
 # --------------------------------------------------------------------------------------
 
 
-def _exp_integrals(tau: float, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _exp_integrals(
+    tau: float | FloatArray, t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """G1, G2, G3 of the unit-DC-gain exponential ``exp(-t/tau)/tau``.
 
     ``G_k(t) = tau^(k-1) (-1)^k [exp(-x) - sum_{n<k} (-x)^n / n!]`` with ``x = t/tau``,
@@ -244,7 +247,7 @@ def _exp_integrals(tau: float, t: FloatArray) -> tuple[FloatArray, FloatArray, F
     s2 = np.zeros_like(x)
     s3 = np.zeros_like(x)
     term = np.ones_like(x)
-    for n in range(1, 24):
+    for n in range(1, 19):  # x < 0.5: the remainder is below 1e-21
         term = term * xs / n  # x^n / n!
         sign = -1.0 if n % 2 == 0 else 1.0  # (-1)^(n+1)
         s1 += sign * term
@@ -262,13 +265,20 @@ def _exp_integrals(tau: float, t: FloatArray) -> tuple[FloatArray, FloatArray, F
     return g1, g2, g3
 
 
-def _quadrature_integrals(
-    g: Callable[[FloatArray], ArrayLike], n: int, dt: float
+def _knot_integrals(
+    g: Callable[[FloatArray], ArrayLike], knots: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """G1, G2, G3 at ``m dt`` (m = 0..n) by Gauss-Legendre moments on every interval."""
-    r = 0.5 * dt * (_GL_NODES + 1.0)  # nodes in [0, dt]
-    w = 0.5 * dt * _GL_WEIGHTS
-    tt = (np.arange(n)[:, None] * dt + r[None, :]).ravel()
+    """G1, G2, G3 at increasing ``knots`` (``knots[0] = 0``) by Gauss-Legendre moments.
+
+    On each interval ``[s_i, s_i + h]`` the local moments ``mu_j = int_0^h r^j g(s_i + r) dr``
+    (j = 0, 1, 2) are integrated with 8 nodes, then accumulated by the exact Taylor shifts
+    ``G2(s+h) = G2 + h G1 + h mu0 - mu1`` and
+    ``G3(s+h) = G3 + h G2 + h^2/2 G1 + (h^2 mu0 - 2 h mu1 + mu2)/2``.
+    """
+    h = np.diff(knots)
+    r = 0.5 * h[:, None] * (_GL_NODES[None, :] + 1.0)
+    w = 0.5 * h[:, None] * _GL_WEIGHTS[None, :]
+    tt = (knots[:-1, None] + r).ravel()
     vals = np.asarray(g(tt), dtype=float)
     if vals.size != tt.size:
         raise ShapeError(
@@ -277,34 +287,107 @@ def _quadrature_integrals(
             f"impulse response returned {vals.size} values for {tt.size} times; it must be "
             "single-input single-output and vectorised over t",
         )
-    vals = vals.reshape(n, r.size)
+    vals = vals.reshape(r.shape)
     if not np.all(np.isfinite(vals)):
         bad = int(np.argmax(~np.isfinite(vals).all(axis=1)))
         raise NonFiniteError(
             "impulse_response", bad, f"impulse response is not finite on interval {bad}"
         )
-    mu0 = vals @ w
-    mu1 = vals @ (w * r)
-    mu2 = vals @ (w * r * r)
-    g1 = np.zeros(n + 1)
-    g2 = np.zeros(n + 1)
-    g3 = np.zeros(n + 1)
-    # exact Taylor-shift recursions (see module docstring)
+    mu0 = np.sum(vals * w, axis=1)
+    mu1 = np.sum(vals * w * r, axis=1)
+    mu2 = np.sum(vals * w * r * r, axis=1)
+    m = knots.size
+    g1 = np.zeros(m)
+    g2 = np.zeros(m)
+    g3 = np.zeros(m)
     g1[1:] = np.cumsum(mu0)
-    inc2 = dt * g1[:-1] + dt * mu0 - mu1
-    g2[1:] = np.cumsum(inc2)
-    inc3 = dt * g2[:-1] + 0.5 * dt * dt * g1[:-1] + 0.5 * (dt * dt * mu0 - 2 * dt * mu1 + mu2)
-    g3[1:] = np.cumsum(inc3)
+    # the increments of G2 only need G1 at the left knots, those of G3 only G1 and G2
+    g2[1:] = np.cumsum(h * g1[:-1] + h * mu0 - mu1)
+    g3[1:] = np.cumsum(
+        h * g2[:-1] + 0.5 * h * h * g1[:-1] + 0.5 * (h * h * mu0 - 2 * h * mu1 + mu2)
+    )
     return g1, g2, g3
 
 
-def _sampled(values: FloatArray, dt: float) -> Callable[[FloatArray], FloatArray]:
-    tk = np.arange(values.size) * dt
+def _grid(n: int, dt: float) -> FloatArray:
+    return np.arange(n + 1, dtype=np.float64) * dt
 
-    def g(t: FloatArray) -> FloatArray:
-        return np.interp(t, tk, values, right=0.0)
 
-    return g
+def _exponential_mixture(
+    taus: FloatArray, weights: FloatArray, horizon: float | None, t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Exact integrals of ``sum_k weights_k exp(-t/tau_k)/tau_k``, cut at ``horizon``."""
+    tc = t if horizon is None else np.minimum(t, horizon)
+    extra = np.zeros_like(t) if horizon is None else np.maximum(t - horizon, 0.0)
+    e1, e2, e3 = _exp_integrals(np.asarray(taus, dtype=np.float64)[:, None], tc[None, :])
+    w = np.asarray(weights, dtype=np.float64)
+    g1 = w @ e1
+    g2 = w @ e2
+    g3 = w @ e3
+    # beyond the cut g = 0: G1 stays constant, G2 and G3 continue polynomially
+    return g1, g2 + extra * g1, g3 + extra * g2 + 0.5 * extra * extra * g1
+
+
+def _model_integrals(
+    model: Any, n: int, dt: float
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """Exact integrals for the evrctl models; ``None`` for anything else."""
+    from evrctl.models import (
+        ConvolutionModel,
+        DoubleIntegrator,
+        ExponentialBasis,
+        FIRBasis,
+        ImpulseResponse,
+        LaggedActuator,
+    )
+
+    t = _grid(n, dt)
+    if isinstance(model, LaggedActuator):
+        return _exponential_mixture(np.array([model.tau]), np.array([model.b]), None, t)
+    if isinstance(model, DoubleIntegrator):
+        if model.axes != 1:
+            raise ShapeError("impulse_response", None, "plan_jump needs a single-axis model")
+        # g = b delta: G1 = b for t > 0 (left limit at the knots), G2 = b t, G3 = b t^2/2
+        g1 = np.where(t > 0, model.b, 0.0)
+        return g1, model.b * t, 0.5 * model.b * t * t
+    if isinstance(model, ConvolutionModel):
+        if (model.n_out, model.n_in) != (1, 1):
+            raise ShapeError(
+                "impulse_response",
+                None,
+                f"plan_jump needs a single-input single-output model, got "
+                f"{model.n_out}x{model.n_in} (select one entry first)",
+            )
+        c = np.asarray(model.coeffs, dtype=float)[0, 0]
+        basis = model.basis
+        if isinstance(basis, ExponentialBasis):
+            return _exponential_mixture(basis.taus, c * basis.scales(), basis.horizon, t)
+        if isinstance(basis, FIRBasis):
+            lag = t[:, None] - basis.lags[None, :]
+            pos = np.maximum(lag, 0.0)
+            g1 = np.where(lag > 1e-12 * dt, 1.0, 0.0) @ c
+            return g1, pos @ c, 0.5 * (pos * pos) @ c
+    if isinstance(model, ImpulseResponse):
+        values = np.asarray(model.values, dtype=float)
+        if values.ndim == 3 and values.shape[:2] == (1, 1):
+            values = values[0, 0]
+        if values.ndim != 1:
+            raise ShapeError(
+                "impulse_response",
+                None,
+                f"plan_jump needs a single-input single-output ImpulseResponse, got values "
+                f"of shape {values.shape}",
+            )
+        tk = np.asarray(model.time, dtype=float)
+        # piecewise linear between its samples: integrate exactly on the union of knots
+        inner = tk[(tk > 0.0) & (tk < t[-1])]
+        knots = np.union1d(t, inner)
+        g1k, g2k, g3k = _knot_integrals(
+            lambda s: np.where(s <= tk[-1], np.interp(s, tk, values), 0.0), knots
+        )
+        idx = np.searchsorted(knots, t)
+        return g1k[idx], g2k[idx], g3k[idx]
+    return None
 
 
 def response_integrals(
@@ -314,11 +397,14 @@ def response_integrals(
 
     Parameters
     ----------
-    impulse_response : model, ImpulseResponse, callable or array
-        A model with ``.impulse_response(t)`` (``LaggedActuator``, a single-input
-        single-output ``ConvolutionModel``), a ``DoubleIntegrator`` (``g = b delta``), an
-        :class:`~evrctl.models.ImpulseResponse`, a vectorised callable ``g(t)`` or an
-        array of samples ``g(k dt)`` (linearly interpolated, zero after the last sample).
+    impulse_response : model, ImpulseResponse, estimate, callable or array
+        ``LaggedActuator``, ``DoubleIntegrator`` (``g = b delta``) and single-input
+        single-output ``ConvolutionModel`` (exponential or FIR basis) are integrated in
+        closed form; an :class:`~evrctl.models.ImpulseResponse` exactly as the piecewise
+        linear function it is; an impulse estimate (anything with ``.to_model()``) through
+        its model; any other object with ``.impulse_response(t)``, or a vectorised
+        callable ``g(t)``, by 8-point Gauss-Legendre quadrature on every interval; an array
+        is read as samples ``g(k dt)``, linearly interpolated, zero after the last one.
     n : int
         Number of intervals.
     dt : float
@@ -329,7 +415,7 @@ def response_integrals(
     G1, G2, G3 : ndarray, shape (n + 1,)
         ``int_0^t g``, ``int_0^t (t-s) g(s) ds`` and ``int_0^t (t-s)^2/2 g(s) ds`` at
         ``t = m dt``: the acceleration, velocity and displacement responses to a unit
-        step of ``u``.
+        step of ``u`` (``G1`` is the left limit where ``g`` has an impulse).
 
     Examples
     --------
@@ -337,18 +423,13 @@ def response_integrals(
     >>> bool(abs(g1[-1] - (1 - np.exp(-2.5))) < 1e-13)
     True
     """
-    cls = type(impulse_response).__name__
-    if cls == "LaggedActuator" and hasattr(impulse_response, "tau"):
-        t = np.arange(n + 1, dtype=np.float64) * dt
-        b = float(impulse_response.b)
-        g1, g2, g3 = _exp_integrals(float(impulse_response.tau), t)
-        return b * g1, b * g2, b * g3
-    if cls == "DoubleIntegrator" and hasattr(impulse_response, "b"):
-        if int(getattr(impulse_response, "axes", 1)) != 1:
-            raise ShapeError("impulse_response", None, "plan_jump needs a single-axis model")
-        t = np.arange(n + 1, dtype=np.float64) * dt
-        b = float(impulse_response.b)
-        return b * np.ones(n + 1), b * t, b * 0.5 * t * t
+    exact = _model_integrals(impulse_response, n, dt)
+    if exact is not None:
+        return exact
+    to_model = getattr(impulse_response, "to_model", None)
+    if callable(to_model):
+        return response_integrals(to_model(), n, dt)
+    t = _grid(n, dt)
     if isinstance(impulse_response, (list, tuple, np.ndarray)):
         arr = np.asarray(impulse_response, dtype=float)
         if arr.ndim != 1 or arr.size < 2:
@@ -360,20 +441,25 @@ def response_integrals(
         if not np.all(np.isfinite(arr)):
             bad = int(np.argmax(~np.isfinite(arr)))
             raise NonFiniteError("impulse_response", bad, f"impulse_response[{bad}] is not finite")
-        return _quadrature_integrals(_sampled(arr, dt), n, dt)
+        tk = np.arange(arr.size, dtype=np.float64) * dt
+
+        def g_arr(s: FloatArray) -> FloatArray:
+            return np.asarray(np.interp(s, tk, arr, right=0.0), dtype=np.float64)
+
+        return _knot_integrals(g_arr, t)
     method = getattr(impulse_response, "impulse_response", None)
     if callable(method):
 
-        def g_model(t: FloatArray) -> FloatArray:
-            return np.asarray(method(t), dtype=float).reshape(-1)
+        def g_model(s: FloatArray) -> FloatArray:
+            return np.asarray(method(s), dtype=np.float64).reshape(-1)
 
-        return _quadrature_integrals(g_model, n, dt)
+        return _knot_integrals(g_model, t)
     if callable(impulse_response):
-        return _quadrature_integrals(impulse_response, n, dt)
+        return _knot_integrals(impulse_response, t)
     raise ArgumentTypeError(
         "impulse_response",
         f"impulse_response must be a model with .impulse_response(t), an ImpulseResponse, a "
-        f"callable g(t) or an array of samples, got {cls}",
+        f"callable g(t) or an array of samples, got {type(impulse_response).__name__}",
     )
 
 
@@ -617,6 +703,47 @@ def _raise_infeasible(
     )
 
 
+def _pdas(rows: FloatArray, maxiter: int = 60) -> tuple[FloatArray | None, int, float]:
+    """Primal-dual active-set (semismooth Newton) solve of the scaled smooth jump QP.
+
+    ``min y' L y  s.t.  rows @ y = 1, y >= 0`` with ``L = tridiag(-1, 2, -1)`` (the
+    first differences of ``[0, y, 0]``). Each iteration solves the equality-constrained
+    problem on the current free set with one banded Cholesky solve (``O(m)``) and a
+    2x2 Schur complement, then moves every index whose ``y - z`` changed sign
+    (``z = L y + rows' nu`` is the multiplier of ``y >= 0``). When the free set repeats,
+    the KKT conditions hold exactly and ``y`` is the unique optimum (``L`` is positive
+    definite). Returns ``(y, iterations, multiplier_residual)`` or ``(None, ...)`` when
+    the iteration does not settle (the caller then uses the CasADi QP).
+    """
+    from scipy.linalg import solveh_banded
+
+    m = rows.shape[1]
+    free = np.ones(m, dtype=bool)
+    ab = np.zeros((2, m))
+    for it in range(1, maxiter + 1):
+        ab[1] = np.where(free, 2.0, 1.0)
+        ab[0, 1:] = np.where(free[1:] & free[:-1], -1.0, 0.0)
+        R = rows.T * free[:, None]
+        try:
+            Y = solveh_banded(ab, R, check_finite=False)
+            nu = -np.linalg.solve(R.T @ Y, np.ones(2))
+        except np.linalg.LinAlgError:
+            return None, it, math.inf
+        y = -(Y @ nu) * free
+        Ly = 2.0 * y
+        Ly[1:] -= y[:-1]
+        Ly[:-1] -= y[1:]
+        z = Ly + rows.T @ nu
+        new = (y - z) > 0.0
+        if np.array_equal(new, free):
+            stationarity = float(np.max(np.abs(z[free]), initial=0.0))
+            return y, it, stationarity
+        free = new
+        if not np.any(free):
+            return None, it, math.inf
+    return None, maxiter, math.inf
+
+
 def plan_jump(
     impulse_response: Any,
     v_launch: float,
@@ -705,9 +832,11 @@ def plan_jump(
             "objective", None, f"objective must be 'smooth' or 'total_variation', got {objective!r}"
         )
     umax = None if u_max is None else _positive("u_max", u_max)
-    name = solver if solver is not None else ("proxqp" if objective == "smooth" else "highs")
+    name = solver if solver is not None else ("auto" if objective == "smooth" else "highs")
     if name not in _SOLVERS:
         raise ArgumentError("solver", None, f"solver must be one of {_SOLVERS}, got {name!r}")
+    if name == "pdas" and objective != "smooth":
+        raise ArgumentError("solver", None, "solver='pdas' solves the 'smooth' objective only")
 
     g1, g2, g3 = response_integrals(impulse_response, n, h)
     nu = n + 1
@@ -734,29 +863,53 @@ def plan_jump(
         lbg = np.concatenate([lbg, np.zeros(2 * n)])
         ubg = np.concatenate([ubg, np.full(2 * n, np.inf)])
 
-    qp, cached = _compiled(n, objective, name)
-    t0 = time.perf_counter()
-    sol = qp(p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    elapsed = time.perf_counter() - t0
-    st = qp.stats()
-    x = np.asarray(sol["x"], dtype=float).ravel()
     u = np.zeros(nu)
-    u[1:n] = np.clip(x[:m], 0.0, None) * u_scale
-    if umax is not None:
-        u = np.minimum(u, umax)
+    ran = ""
+    iterations = -1
+    status = ""
+    cached = False
+    t0 = time.perf_counter()
+    if name in ("auto", "pdas") and objective == "smooth":
+        y, iterations, _ = _pdas(params.reshape(2, m))
+        if y is not None and (umax is None or float(y.max()) <= ubx[0] * (1.0 + 1e-12)):
+            u[1:n] = y * u_scale
+            ran = "pdas"
+            status = "KKT certified"
+        elif name == "pdas":
+            raise EstimationError(
+                f"active-set iteration did not settle after {iterations} iterations"
+                + ("" if umax is None else " or violates u_max")
+                + "; use solver='auto' or a CasADi solver",
+                status="not converged",
+                solver="pdas",
+            )
+    if not ran:
+        ran = "proxqp" if name in ("auto", "pdas") else name
+        qp, cached = _compiled(n, objective, ran)
+        sol = qp(p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        st = qp.stats()
+        status = str(st.get("return_status", ""))
+        iterations = int(st.get("iter_count", -1) or -1)
+        x = np.asarray(sol["x"], dtype=float).ravel()
+        u[1:n] = np.clip(x[:m], 0.0, None) * u_scale
+        if umax is not None:
+            u = np.minimum(u, umax)
+        if not st.get("success", False):
+            status = "failed: " + status
+    elapsed = time.perf_counter() - t0
     v_end = float(wv @ u)
     p_end = float(wp @ u)
     residual = max(abs(v_end / v_l - 1.0), abs(p_end / d_m - 1.0))
-    if not st.get("success", False) or residual > 1e-7:
+    if status.startswith("failed") or residual > 1e-7:
         if umax is not None:
             lo, hi = _achievable_range(wv, wp, d_m, umax)
             if not (lo <= v_l * (1 + 1e-9) and v_l <= hi * (1 - 1e-9)):
                 _raise_infeasible(v_l, d_m, T, umax, lo, hi)
         raise EstimationError(
-            f"jump QP solver {name!r} failed: status {st.get('return_status')!r}, relative "
-            f"terminal residual {residual:.3g}",
-            status=str(st.get("return_status")),
-            solver=name,
+            f"jump QP solver {ran!r} failed: status {status!r}, relative terminal residual "
+            f"{residual:.3g}",
+            status=status,
+            solver=ran,
         )
 
     du = np.diff(u)
@@ -771,9 +924,8 @@ def plan_jump(
     vel[1:] = np.convolve(u[:n], w2)[:n]
     pos[1:] = np.convolve(u[:n], w3)[:n]
     stats = {
-        "status": str(st.get("return_status", "")),
-        "success": bool(st.get("success", False)),
-        "iterations": int(st.get("iter_count", -1)) if st.get("iter_count") is not None else -1,
+        "status": status,
+        "iterations": iterations,
         "solve_time": elapsed,
         "cached": cached,
         "relative_residual": residual,
@@ -790,6 +942,6 @@ def plan_jump(
         dt=h,
         objective=objective,
         objective_value=value,
-        solver=name,
+        solver=ran,
         stats=stats,
     )

@@ -157,10 +157,20 @@ def test_plan_matches_independent_qp() -> None:
 
 
 def test_repeated_plans_reuse_compiled_problem() -> None:
-    plan_jump(lag, 30.0, 0.6)
-    p2 = plan_jump(lambda t: 0.5 * lag(t), 31.0, 0.7)
+    plan_jump(lag, 30.0, 0.6, solver="proxqp")
+    p2 = plan_jump(lambda t: 0.5 * lag(t), 31.0, 0.7, solver="proxqp")
     assert p2.stats["cached"] is True
+    assert p2.solver == "proxqp"
     assert p2.end_velocity == pytest.approx(31.0, rel=1e-6)
+
+
+@pytest.mark.parametrize(("v", "d"), [(33.83, 0.625), (33.83, 1.25), (3.0, 0.2), (10.0, 0.05)])
+def test_active_set_path_equals_casadi_qp(v: float, d: float) -> None:
+    fast = plan_jump(lag, v, d)
+    ref = plan_jump(lag, v, d, solver="proxqp")
+    assert fast.solver == "pdas"
+    assert fast.objective_value == pytest.approx(ref.objective_value, rel=1e-6)
+    assert np.max(np.abs(fast.u - ref.u)) <= 1e-6 * ref.u.max()
 
 
 def test_infeasible_speed_reports_achievable() -> None:
