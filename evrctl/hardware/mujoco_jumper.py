@@ -1,0 +1,1065 @@
+"""A two-legged jumper in MuJoCo, modelled on the paper's jumping experiment.
+
+Our own MJCF (built from the facts in the paper's Methods, "Uncalibrated jumping", and
+``REFERENCE.md``), exposed as a :class:`~evrctl.hardware.base.JumpingPlant`.
+
+World (x toward the gap, z up, metres)
+    * A floor at ``z = 0`` and two platforms, boxes 2 m x 2 m x 4 m tall. The start
+      platform's gap-facing edge is 1 cm in front of the robot's toes; the landing
+      platform's centre is ``distance`` ahead of the camera's standing position.
+    * A thin red line (2 cm tall, visual only: it does not collide) across the middle of
+      the landing platform, parallel to its top face, *at the camera's standing height*
+      (the settled height with the legs retracted), so the horizontal camera-to-line
+      distance is exactly ``distance`` -- the characteristic scale ``d`` of vision,
+      ``Phi_W = X_2 / X_3`` (paper, "Uncalibrated Jumping").
+      For ``distance < 1.21`` the two platforms overlap (they are static, so this is
+      harmless); there is a real gap for larger distances.
+
+Robot
+    * Body: a 10 kg box (0.16 x 0.4 x 0.04 m); the camera sits at its centre (its
+      geoms are in geom group 3, hidden from the camera) and looks along +x.
+    * Two legs at ``y = +-0.15``: a slide joint along the body's -z axis with 0.5 m of
+      travel (0 = retracted, the bottom of the stroke), a 0.001 kg capsule, an ankle
+      hinge (0 to 20 degrees, positive tilts the body toward the gap) and a 0.1 kg foot
+      plate (0.3 x 0.08 x 0.02 m, 0.2 m of it ahead of the ankle so the tilted body stays
+      over its feet).
+    * Leg actuators: ``general`` actuators with first-order activation
+      (``dyntype="filterexact"``: ``tau * act' = ctrl - act``, integrated exactly over
+      each 1 ms step) and unit area, so each leg's force is ``gain * act`` along the leg.
+      Both legs receive the same command, hence ``b = 2 gain / m_body`` in
+      ``x'' = b (g * u) - g`` (defaults: ``b = 0.2``, ``d / b = 15``, ``g / b = 49.05``).
+    * Ankle servos: position servos (kp 100 N m/rad, kv 5 N m s/rad). Their set-point is
+      itself filtered with a 0.1 s time constant (``tilt_time_constant``), as a hobby
+      servo slews, so that a step of :meth:`MujocoJumper.set_tilt` does not flip the
+      light feet; allow about 0.4 s after ``set_tilt(20 deg)`` before pushing. Gravity
+      pushes the tilted body against the 20 degree joint stop, which fixes the launch
+      angle precisely.
+    * The robot does not collide with itself; the feet have friction 1.5 (well above
+      ``tan 20 deg``), so they do not slide during a tilted push.
+
+Physics: timestep 1 ms, ``implicitfast`` integrator, stiff contacts and joint limits
+(``solref = 0.004``). While both feet are on the ground and the legs are between their
+stops, the body's vertical acceleration is exactly ``(F_left + F_right) / m_body - g``
+(the legs and feet do not enter: they are below the actuators). When a leg reaches the
+end of its stroke in a jump, the body drags the legs and feet (0.202 kg) with it, so the
+launch speed drops by the factor ``m_body / (m_body + m_legs) = 0.980`` (the paper
+neglects this mass).
+
+Sensing: frames every ``1 / fps`` (frame ``k`` is captured at the end of the first step
+whose end time is ``>= k / fps``; ``frame_time`` is that time). ``phi = (row - cy) / fy``
+with ``row`` the line's row, ``cy = (H - 1) / 2``; ``phi`` increases when the camera
+moves up (the line moves down in the image). MuJoCo's renderer projects with the focal
+length ``(H / 2) / tan(fovy / 2)`` (measured); ``focal="exact"`` (default) uses it as
+``fy``, ``focal="paper"`` uses the paper's ``((H - 1) / 2) / tan(fovy / 2)``, which
+scales ``phi`` by ``H / (H - 1)`` and so biases the estimated distance by ``-1 / H``.
+
+* ``render="projected"``: the line is projected analytically (pinhole, full camera pose
+  including pitch) and its row quantised as ``round(p + Delta) - Delta`` (paper's
+  quantisation model, ``Delta`` in pixels, random per run from ``seed`` unless
+  ``quantization_offset`` is given). No rendering: about 100x real time.
+* ``render="image"``: MuJoCo renders a ``resolution x resolution`` frame (offscreen
+  buffer exactly that size; shadows, reflections, skybox, fog and haze off), and the
+  line row is measured by an HSV threshold (mean row of red pixels).
+
+Ground truth (``obs.truth``; tasks must never read it) is computed lazily from a small
+state snapshot, so it costs almost nothing unless read.
+
+Examples
+--------
+>>> import numpy as np
+>>> with MujocoJumper(render="projected", seed=0) as plant:
+...     obs = plant.reset(seed=0)
+...     standing = abs(obs.phi) <= 0.5 / plant.fy
+...     for _ in range(100):
+...         obs = plant.step(60.0)           # 2 x 60 N > 98.1 N: the body rises
+...     rising = obs.truth["body_velocity"][2] > 0
+>>> bool(standing), bool(rising)
+(True, True)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from evrctl.exceptions import ArgumentError, ArgumentTypeError, PlantError, ShapeError
+from evrctl.hardware.base import Observation
+
+__all__ = ["Flight", "MujocoJumper"]
+
+# ----------------------------------------------------------------------- geometry
+_PLATFORM_HALF = (1.0, 1.0, 2.0)  # 2 m x 2 m x 4 m boxes
+_TOP = 2.0 * _PLATFORM_HALF[2]  # platform top height
+_BODY_HALF = (0.08, 0.2, 0.02)
+_LEG_Y = 0.15
+_H0 = 0.06  # ankle below the camera with the legs retracted
+_STROKE = 0.5
+_FOOT_HALF = (0.15, 0.04, 0.01)
+_FOOT_X = 0.05  # foot plate centre ahead of the ankle (toe 0.2 m ahead)
+_TOE = _FOOT_X + _FOOT_HALF[0]
+_EDGE_MARGIN = 0.01
+_START_EDGE = _TOE + _EDGE_MARGIN  # camera starts at x = 0
+_MAX_TILT = math.radians(20.0)
+_LINE_HALF_DEPTH = 0.001
+_SETTLE_TIME = 1.0
+_MIN_FLIGHT = 0.05
+_SURFACES = ("landing platform", "landing platform side", "start platform",
+             "start platform side", "ground")
+
+# snapshot layout (filled in _Layout)
+_NQ, _NV, _NA = 11, 10, 4
+
+
+def _mujoco() -> Any:
+    """Import MuJoCo lazily (headless EGL rendering unless MUJOCO_GL is set)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import mujoco
+
+    return mujoco
+
+
+def _positive(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ArgumentTypeError(name, f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v) or v <= 0:
+        raise ArgumentError(name, None, f"{name} must be finite and > 0, got {value!r}")
+    return v
+
+
+def _mjcf(*, gravity: float, tau: float, gain: float, leg_mass: float, foot_mass: float,
+          body_mass: float, distance: float, resolution: int, fovy: float,
+          offscreen: int, tilt_tc: float, line_z: float, line_thickness: float) -> str:
+    """The jumper's MJCF (our own model, from the paper's description)."""
+    bx, by, bz = _BODY_HALF
+    fx, fy, fz = _FOOT_HALF
+    px, py, pz = _PLATFORM_HALF
+    z_body = _TOP + 2 * fz + _H0
+    robot = 'contype="2" conaffinity="1" group="3"'
+    legs = ""
+    for side, y in (("l", _LEG_Y), ("r", -_LEG_Y)):
+        legs += f"""
+      <body name="leg_{side}" pos="0 {y} {-_H0}">
+        <joint name="slide_{side}" type="slide" axis="0 0 -1" range="0 {_STROKE}"/>
+        <geom name="capsule_{side}" type="capsule" fromto="0 0 0 0 0 {_H0 - bz}" size="0.01"
+              mass="{leg_mass}" {robot}/>
+        <body name="foot_{side}">
+          <joint name="ankle_{side}" type="hinge" axis="0 -1 0" range="0 {_MAX_TILT}"/>
+          <geom name="foot_{side}" type="box" pos="{_FOOT_X} 0 {-fz}" size="{fx} {fy} {fz}"
+                mass="{foot_mass}" {robot}/>
+          <site name="sole_{side}" type="box" pos="{_FOOT_X} 0 {-fz}"
+                size="{fx + 0.002} {fy + 0.002} {fz + 0.002}" group="4"/>
+        </body>
+      </body>"""
+    servo = f'dyntype="filterexact" dynprm="{tilt_tc}" gainprm="100" biastype="affine" ' \
+            f'biasprm="0 -100 -5"'
+    push = f'dyntype="filterexact" dynprm="{tau}" gainprm="{gain}" biastype="none"'
+    return f"""<mujoco model="evrctl_jumper">
+  <compiler angle="radian"/>
+  <option timestep="0.001" gravity="0 0 {-gravity}" integrator="implicitfast"/>
+  <visual>
+    <global offwidth="{offscreen}" offheight="{offscreen}" fovy="{fovy}"/>
+    <quality shadowsize="0" offsamples="4"/>
+    <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
+  </visual>
+  <asset>
+    <material name="red" rgba="1 0 0 1" emission="1" specular="0" shininess="0"/>
+    <material name="grey" rgba="0.55 0.55 0.55 1" specular="0" shininess="0"/>
+    <material name="floor" rgba="0.3 0.35 0.3 1" specular="0" shininess="0"/>
+  </asset>
+  <default>
+    <geom solref="0.004 1" friction="1.5 0.005 0.0001" contype="1" conaffinity="1"/>
+    <joint limited="true" solreflimit="0.004 1" damping="0" armature="0"/>
+  </default>
+  <worldbody>
+    <geom name="floor" type="plane" size="60 60 0.1" material="floor"/>
+    <geom name="start" type="box" pos="{_START_EDGE - px} 0 {pz}" size="{px} {py} {pz}"
+          material="grey"/>
+    <geom name="landing" type="box" pos="{distance} 0 {pz}" size="{px} {py} {pz}"
+          material="grey"/>
+    <geom name="line" type="box" pos="{distance} 0 {line_z}"
+          size="{_LINE_HALF_DEPTH} {py} {line_thickness / 2}" material="red"
+          contype="0" conaffinity="0"/>
+    <body name="body" pos="0 0 {z_body}">
+      <freejoint name="root"/>
+      <geom name="body" type="box" size="{bx} {by} {bz}" mass="{body_mass}" {robot}/>
+      <camera name="eye" pos="0 0 0" xyaxes="0 -1 0 0 0 1" fovy="{fovy}"
+              resolution="{resolution} {resolution}"/>{legs}
+    </body>
+  </worldbody>
+  <actuator>
+    <general name="push_l" joint="slide_l" {push}/>
+    <general name="push_r" joint="slide_r" {push}/>
+    <general name="servo_l" joint="ankle_l" {servo}/>
+    <general name="servo_r" joint="ankle_r" {servo}/>
+  </actuator>
+  <sensor>
+    <touch name="touch_l" site="sole_l"/>
+    <touch name="touch_r" site="sole_r"/>
+  </sensor>
+</mujoco>"""
+
+
+# ------------------------------------------------------------------------ results
+@dataclass(frozen=True)
+class Flight:
+    """One flight of the jumper: from the last foot leaving a surface to the first touch.
+
+    Attributes
+    ----------
+    takeoff_time, landing_time : float
+        Plant clock (s) of the last state in contact and of the first touching state.
+    takeoff_position, landing_position : tuple of float
+        Body (camera) position ``(x, y, z)`` at those instants (m).
+    takeoff_velocity : tuple of float
+        Body velocity ``(vx, vy, vz)`` (m/s) one step after take-off (free flight).
+    takeoff_surface, landing_surface : str
+        ``"start platform"``, ``"landing platform"`` (its top face), ``"landing platform
+        side"``, ``"start platform side"`` or ``"ground"``.
+    line_x, distance : float
+        Line position and the camera-to-line distance at the start (m).
+
+    Examples
+    --------
+    >>> f = Flight(0.0, (0.0, 0.0, 4.1), (1.0, 0.0, 3.0), "start platform", 0.7,
+    ...            (3.03, 0.0, 4.1), "landing platform", 3.0, 3.0)
+    >>> f.landed_on_platform, round(f.aim_error, 3)
+    (True, 0.01)
+    """
+
+    takeoff_time: float
+    takeoff_position: tuple[float, float, float]
+    takeoff_velocity: tuple[float, float, float]
+    takeoff_surface: str
+    landing_time: float
+    landing_position: tuple[float, float, float]
+    landing_surface: str
+    line_x: float
+    distance: float
+
+    @property
+    def landed_on_platform(self) -> bool:
+        """Whether the first touch was on the landing platform's top face (success)."""
+        return self.landing_surface == "landing platform"
+
+    @property
+    def aim_error(self) -> float:
+        """``(landing x - line x) / distance`` (positive: overshoot)."""
+        return (self.landing_position[0] - self.line_x) / self.distance
+
+    @property
+    def duration(self) -> float:
+        """Flight time (s)."""
+        return self.landing_time - self.takeoff_time
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary (including the derived fields)."""
+        return {
+            "takeoff_time": self.takeoff_time,
+            "takeoff_position": list(self.takeoff_position),
+            "takeoff_velocity": list(self.takeoff_velocity),
+            "takeoff_surface": self.takeoff_surface,
+            "landing_time": self.landing_time,
+            "landing_position": list(self.landing_position),
+            "landing_surface": self.landing_surface,
+            "line_x": self.line_x,
+            "distance": self.distance,
+            "landed_on_platform": self.landed_on_platform,
+            "aim_error": self.aim_error,
+            "duration": self.duration,
+        }
+
+    def summary(self) -> str:
+        """Text table of the flight."""
+        rows = [
+            ("take-off", f"t={self.takeoff_time:.3f} s  x={self.takeoff_position[0]:+.4f} m  "
+             f"z={self.takeoff_position[2]:.4f} m  from {self.takeoff_surface}"),
+            ("velocity", f"vx={self.takeoff_velocity[0]:+.4f}  vz={self.takeoff_velocity[2]:+.4f}"
+             " m/s"),
+            ("landing", f"t={self.landing_time:.3f} s  x={self.landing_position[0]:+.4f} m  "
+             f"on {self.landing_surface}"),
+            ("line", f"x={self.line_x:+.4f} m  (distance {self.distance:.4f} m)"),
+            ("aim error", f"{100 * self.aim_error:+.2f} % of distance  "
+             f"({'success' if self.landed_on_platform else 'failure'})"),
+        ]
+        return "\n".join(f"{k:<10s} {v}" for k, v in rows)
+
+
+class _Scratch:
+    """A second MjData on which contact quantities of a snapshot are recomputed lazily."""
+
+    def __init__(self, mj: Any, model: Any, spec: int, gain: float, tau: float,
+                 dt: float) -> None:
+        self.mj, self.model, self.spec = mj, model, spec
+        self.data: Any = None
+        self.gain = gain
+        self.decay = math.exp(-dt / tau)
+
+    def touch(self, snap: NDArray[np.float64]) -> NDArray[np.float64]:
+        if self.data is None:
+            self.data = self.mj.MjData(self.model)
+        self.mj.mj_setState(self.model, self.data, snap, self.spec)
+        self.mj.mj_forward(self.model, self.data)
+        return np.array(self.data.sensordata[0:2], dtype=np.float64)
+
+
+class _Truth(Mapping[str, Any]):
+    """Ground truth computed on first access from a state snapshot (cheap to create)."""
+
+    __slots__ = ("_cache", "_flight", "_info", "_scratch", "_snap", "_static", "_t")
+
+    def __init__(self, static: Mapping[str, Any], snap: NDArray[np.float64], t: float,
+                 flight: Flight | None, info: Mapping[str, Any] | None,
+                 scratch: _Scratch) -> None:
+        self._static = static
+        self._snap = snap
+        self._t = t
+        self._flight = flight
+        self._info = info
+        self._scratch = scratch
+        self._cache: dict[str, Any] | None = None
+
+    def _dict(self) -> dict[str, Any]:
+        if self._cache is None:
+            self._cache = _truth_dict(self._static, self._snap, self._t, self._flight,
+                                      self._info, self._scratch)
+        return self._cache
+
+    def __getitem__(self, key: str) -> Any:
+        return self._dict()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._dict())
+
+    def __len__(self) -> int:
+        return len(self._dict())
+
+    def __repr__(self) -> str:
+        return f"_Truth(t={self._t:.3f}, keys={list(self._dict())})"
+
+
+def _pitch(quat: NDArray[np.float64]) -> float:
+    """Rotation about +y (positive: nose down, toward the gap) of a (w, x, y, z) quaternion."""
+    w, x, y, z = (float(q) for q in quat)
+    # forward axis f = R e_x; pitch = atan2(-f_z, f_x)
+    fx = 1 - 2 * (y * y + z * z)
+    fz = 2 * (x * z - w * y)
+    return math.atan2(-fz, fx)
+
+
+def _truth_dict(static: Mapping[str, Any], s: NDArray[np.float64], t: float,
+                flight: Flight | None, info: Mapping[str, Any] | None,
+                scratch: _Scratch) -> dict[str, Any]:
+    # snapshot = mj_getState(QPOS | QVEL | ACT | WARMSTART | CTRL)
+    qpos, qvel = s[:_NQ], s[_NQ:_NQ + _NV]
+    o = _NQ + _NV
+    act = s[o:o + _NA]
+    qacc = s[o + _NA:o + _NA + _NV]  # qacc_warmstart = qacc of the last step
+    ctrl = s[o + _NA + _NV:o + 2 * _NA + _NV]
+    e = scratch.decay
+    act_before = (act[0:2] - ctrl[0:2] * (1 - e)) / e  # filterexact, inverted
+    touch = scratch.touch(s)
+    out: dict[str, Any] = {"t": t}
+    out.update(static)
+    out.update({
+        "body_position": qpos[0:3].copy(),
+        "body_pitch": _pitch(qpos[3:7]),
+        "body_quaternion": qpos[3:7].copy(),
+        "body_velocity": qvel[0:3].copy(),
+        "body_angular_velocity": qvel[3:6].copy(),
+        "body_acceleration": qacc[0:3].copy(),
+        "leg_extension": qpos[[7, 9]].copy(),
+        "leg_velocity": qvel[[6, 8]].copy(),
+        "ankle_angle": qpos[[8, 10]].copy(),
+        "activation": act[0:2].copy(),
+        "command": ctrl[0:2].copy(),
+        "tilt_setpoint": float(act[2]),
+        "leg_force": scratch.gain * act_before,
+        "foot_force": touch,
+        "on_ground": (bool(touch[0] > 0), bool(touch[1] > 0)),
+    })
+    if info:
+        out.update(info)
+    out.setdefault("flights", ())
+    out["flight"] = flight
+    out["landing_x"] = None if flight is None else flight.landing_position[0]
+    out["landing_time"] = None if flight is None else flight.landing_time
+    out["landing_surface"] = None if flight is None else flight.landing_surface
+    out["landed_on_platform"] = None if flight is None else flight.landed_on_platform
+    out["aim_error"] = None if flight is None else flight.aim_error
+    return out
+
+
+# -------------------------------------------------------------------------- plant
+class MujocoJumper:
+    """Two-legged jumper on a platform facing a gap, simulated in MuJoCo (1 kHz).
+
+    Implements :class:`~evrctl.hardware.base.JumpingPlant`; see the module docstring
+    for the model.
+
+    Parameters
+    ----------
+    distance : float, default 3.0
+        Horizontal camera-to-line distance (m), the distance ``d`` to jump.
+    gravity : float, default 9.81
+        Gravitational acceleration (m/s^2).
+    tau : float, default 0.1
+        Leg actuator activation time constant (s).
+    gain : float, default 1.0
+        Leg actuator gain (N per ctrl unit per leg); ``b = 2 gain / body_mass``.
+    leg_mass : float, default 0.001
+        Mass of each leg capsule (kg).
+    foot_mass : float, default 0.1
+        Mass of each foot plate (kg).
+    body_mass : float, default 10.0
+        Body mass (kg).
+    resolution : int, default 200
+        Square image size (pixels).
+    fps : float, default 60.0
+        Frame rate.
+    render : {"projected", "image"}, default "projected"
+        Analytic projection with quantisation, or MuJoCo rendering + colour threshold.
+    seed : int, optional
+        Seed of the per-run quantisation offset (``render="projected"``).
+    quantization_offset : float, optional
+        ``Delta`` of ``round(p + Delta) - Delta`` in ``[-0.5, 0.5]``; random per
+        :meth:`reset` (from ``seed``) when ``None``.
+    focal : {"exact", "paper"}, default "exact"
+        Focal length used to normalise the row (see the module docstring).
+    fovy : float, default 90.0
+        Vertical field of view (degrees).
+    tilt_time_constant : float, default 0.1
+        Time constant of the ankle servos' set-point filter (s).
+    line_thickness : float, default 0.02
+        Height of the red line (m).
+    offscreen_size : int, optional
+        Offscreen buffer size (pixels); default ``resolution``. Only for benchmarking
+        the paper's 5000 x 5000 buffer.
+
+    Attributes
+    ----------
+    dt : float
+        Control period, 0.001 s.
+    n_inputs : int
+        1: both legs receive the same command.
+    fy, cy : float
+        Focal length and principal-point row (pixels) used for ``phi``.
+    frame_period : float
+        ``1 / fps``.
+
+    Notes
+    -----
+    * :meth:`step` applies ``u`` (ctrl units; positive pushes the body up) to both legs
+      for 1 ms. :meth:`step_many` applies a constant ``u`` for several steps with less
+      Python overhead, stopping right after a frame so none is skipped.
+    * :meth:`set_legs_enabled` ``(False)`` zeroes the legs' activation and command at
+      once (the force drops to zero in the same step) and ignores leg commands until
+      re-enabled (``u_applied`` is then 0); re-enabled legs start from zero activation.
+    * ``obs.contact`` is true when any part of the robot touches anything.
+    * ``obs.truth`` keys: ``body_position`` (camera, m), ``body_pitch`` (rad, positive
+      toward the gap), ``body_velocity``, ``body_acceleration`` (of the last step),
+      ``leg_extension``, ``activation``, ``leg_force`` (of the last step), ``on_ground``
+      (per foot), ``stroke_limits`` (leg extension), ``body_height_limits``,
+      ``line_position``, ``line_row`` (exact projection, px, at frames), the true
+      ``b``, ``d_embodied``, ``g_embodied`` and, once a flight from the start platform
+      has landed, ``landing_x``, ``landed_on_platform``, ``aim_error``, ``flight``
+      (:class:`Flight`) and ``flights`` (all flights).
+    """
+
+    dt: float = 1e-3
+    n_inputs: int = 1
+
+    def __init__(
+        self,
+        *,
+        distance: float = 3.0,
+        gravity: float = 9.81,
+        tau: float = 0.1,
+        gain: float = 1.0,
+        leg_mass: float = 0.001,
+        foot_mass: float = 0.1,
+        body_mass: float = 10.0,
+        resolution: int = 200,
+        fps: float = 60.0,
+        render: Literal["projected", "image"] = "projected",
+        seed: int | None = None,
+        quantization_offset: float | None = None,
+        focal: Literal["exact", "paper"] = "exact",
+        fovy: float = 90.0,
+        tilt_time_constant: float = 0.1,
+        line_thickness: float = 0.02,
+        offscreen_size: int | None = None,
+    ) -> None:
+        self._distance = _positive("distance", distance)
+        if self._distance < 0.5:
+            raise ArgumentError("distance", None, f"distance must be >= 0.5 m, got {distance}")
+        self._gravity = _positive("gravity", gravity)
+        self._tau = _positive("tau", tau)
+        self._gain = _positive("gain", gain)
+        self._leg_mass = _positive("leg_mass", leg_mass)
+        self._foot_mass = _positive("foot_mass", foot_mass)
+        self._body_mass = _positive("body_mass", body_mass)
+        self._fps = _positive("fps", fps)
+        fovy_v = _positive("fovy", fovy)
+        if fovy_v >= 180:
+            raise ArgumentError("fovy", None, f"fovy must be < 180 degrees, got {fovy}")
+        if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
+            raise ArgumentTypeError("resolution", "resolution must be an int")
+        if not 16 <= int(resolution) <= 8192:
+            raise ArgumentError("resolution", None, f"resolution must be in [16, 8192], got "
+                                f"{resolution}")
+        self.resolution = int(resolution)
+        if render not in ("projected", "image"):
+            raise ArgumentError("render", None, f"render must be 'projected' or 'image', got "
+                                f"{render!r}")
+        self.render: str = render
+        if focal not in ("exact", "paper"):
+            raise ArgumentError("focal", None, f"focal must be 'exact' or 'paper', got {focal!r}")
+        if quantization_offset is not None:
+            q = float(quantization_offset)
+            if not (math.isfinite(q) and -0.5 <= q <= 0.5):
+                raise ArgumentError("quantization_offset", None,
+                                    f"quantization_offset must be in [-0.5, 0.5], got {q}")
+        self._q_fixed = None if quantization_offset is None else float(quantization_offset)
+        self._rng = np.random.default_rng(seed)
+        if offscreen_size is None:
+            offscreen_size = self.resolution
+        if int(offscreen_size) < self.resolution:
+            raise ArgumentError("offscreen_size", None, "offscreen_size must be >= resolution")
+        tilt_tc = _positive("tilt_time_constant", tilt_time_constant)
+        thick = _positive("line_thickness", line_thickness)
+
+        h = self.resolution
+        half = math.tan(math.radians(fovy_v) / 2)
+        self._f_true = (h / 2) / half  # MuJoCo's projection (measured)
+        self.cy = (h - 1) / 2
+        self.fy = self._f_true if focal == "exact" else ((h - 1) / 2) / half
+        self.frame_period = 1.0 / self._fps
+
+        mj = _mujoco()
+        self._mj = mj
+        z_stand = _TOP + 2 * _FOOT_HALF[2] + _H0
+        xml = _mjcf(gravity=self._gravity, tau=self._tau, gain=self._gain,
+                    leg_mass=self._leg_mass, foot_mass=self._foot_mass,
+                    body_mass=self._body_mass, distance=self._distance,
+                    resolution=h, fovy=fovy_v, offscreen=int(offscreen_size),
+                    tilt_tc=tilt_tc, line_z=z_stand, line_thickness=thick)
+        self._model = mj.MjModel.from_xml_string(xml)
+        self._data = mj.MjData(self._model)
+        self._mj_step = mj.mj_step
+        m = self._model
+        gid = {n: mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, n)
+               for n in ("floor", "start", "landing", "line")}
+        self._geom_floor, self._geom_start = gid["floor"], gid["start"]
+        self._geom_landing, self._geom_line = gid["landing"], gid["line"]
+        self._body_id = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, "body")
+
+        # settle on the start platform with the legs retracted, then place the line at
+        # the settled camera height, exactly `distance` ahead of the camera
+        d = self._data
+        mj.mj_step(m, d, round(_SETTLE_TIME / self.dt))
+        d.qvel[:] = 0.0
+        mj.mj_step(m, d, 200)
+        cam = d.qpos[0:3].copy()
+        self._line_x = float(cam[0]) + self._distance
+        self._line_z = float(cam[2])
+        m.geom_pos[self._geom_line] = (self._line_x, 0.0, self._line_z)
+        m.geom_pos[self._geom_landing][0] = self._line_x
+        self._line_half_width = _PLATFORM_HALF[1]
+        self._boxes = (
+            (np.array([_START_EDGE - 2 * _PLATFORM_HALF[0], -1.0, 0.0]),
+             np.array([_START_EDGE, 1.0, _TOP])),
+            (np.array([self._line_x - 1.0, -1.0, 0.0]), np.array([self._line_x + 1.0, 1.0, _TOP])),
+        )
+        self._init_qpos = d.qpos.copy()
+        self._init_qvel = d.qvel.copy()
+        self._init_act = d.act.copy()
+        self._init_warm = d.qacc_warmstart.copy()
+        b = 2 * self._gain / self._body_mass
+        self._static: dict[str, Any] = {
+            "distance": self._distance,
+            "line_position": (self._line_x, self._line_z),
+            "gravity": self._gravity,
+            "tau": self._tau,
+            "gain": self._gain,
+            "body_mass": self._body_mass,
+            "leg_and_foot_mass": 2 * (self._leg_mass + self._foot_mass),
+            "b": b,
+            "d_embodied": self._distance / b,
+            "g_embodied": self._gravity / b,
+            "stroke_limits": (0.0, _STROKE),
+            "body_height_limits": (self._line_z, self._line_z + _STROKE),
+            "start_position": tuple(float(c) for c in cam),
+            "start_edge_x": _START_EDGE,
+            "platform_top": _TOP,
+        }
+        self._renderer: Any = None
+        self._closed = False
+        if self.render == "image":
+            self._renderer = mj.Renderer(m, h, h)
+            flags = self._renderer.scene.flags
+            for f in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_FOG",
+                      "mjRND_HAZE"):
+                flags[getattr(mj.mjtRndFlag, f)] = 0
+            self._cam_id = mj.mj_name2id(m, mj.mjtObj.mjOBJ_CAMERA, "eye")
+        self._rot = np.zeros(9)
+        st = mj.mjtState
+        self._spec = int(st.mjSTATE_QPOS | st.mjSTATE_QVEL | st.mjSTATE_ACT
+                         | st.mjSTATE_WARMSTART | st.mjSTATE_CTRL)
+        self._snap_size = int(mj.mj_stateSize(m, self._spec))
+        self._get_state = mj.mj_getState
+        self._scratch = _Scratch(mj, m, self._spec, self._gain, self._tau, self.dt)
+        self._ctrl = d.ctrl
+        self._restore()
+        self._delta = 0.0
+        self._draw_delta()
+
+    # ------------------------------------------------------------------ helpers
+    def _draw_delta(self) -> None:
+        self._delta = self._q_fixed if self._q_fixed is not None else float(
+            self._rng.uniform(-0.5, 0.5))
+
+    def _restore(self) -> None:
+        mj, m, d = self._mj, self._model, self._data
+        mj.mj_resetData(m, d)
+        d.qpos[:] = self._init_qpos
+        d.qvel[:] = self._init_qvel
+        d.act[:] = self._init_act
+        d.qacc_warmstart[:] = self._init_warm
+        d.ctrl[:] = 0.0
+        mj.mj_forward(m, d)
+        self._n = 0
+        self._next_frame = 0  # index k of the next frame
+        self._next_frame_step = 0
+        self._legs_enabled = True
+        self._airborne = d.ncon == 0
+        self._takeoff: tuple[float, tuple[float, float, float], tuple[float, float, float],
+                             str] | None = None
+        self._support = "start platform"
+        self._flights: list[Flight] = []
+        self._jump: Flight | None = None
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise PlantError("the jumper plant is closed")
+
+    def _command(self, u: ArrayLike) -> float:
+        if type(u) is float or type(u) is int:
+            v = float(u)
+        else:
+            a = np.asarray(u, dtype=np.float64) if not isinstance(u, np.ndarray) else u
+            if a.size != 1:
+                raise ShapeError("u", None, f"u must be a scalar or have shape (1,), got shape "
+                                 f"{np.shape(a)}")
+            try:
+                v = float(a.reshape(-1)[0])
+            except (TypeError, ValueError) as exc:
+                raise ArgumentTypeError("u", f"u must be numeric: {exc}") from exc
+        if not math.isfinite(v):
+            raise PlantError(f"non-finite leg command u = {v!r}: not applied")
+        return v
+
+    def _snapshot(self) -> NDArray[np.float64]:
+        s = np.empty(self._snap_size)
+        self._get_state(self._model, self._data, s, self._spec)
+        return s
+
+    def _classify(self) -> str:
+        """Surface of the current contacts (failure surfaces take precedence)."""
+        d = self._data
+        n = d.ncon
+        geoms = d.contact.geom[:n]
+        pos = d.contact.pos[:n]
+        surfaces = set()
+        for (g1, g2), p in zip(geoms, pos, strict=True):
+            g = g1 if g1 in (self._geom_floor, self._geom_start, self._geom_landing) else g2
+            top = p[2] >= _TOP - 2e-3
+            if g == self._geom_landing:
+                surfaces.add("landing platform" if top else "landing platform side")
+            elif g == self._geom_start:
+                surfaces.add("start platform" if top else "start platform side")
+            else:
+                surfaces.add("ground")
+        for s in reversed(_SURFACES):  # ground, sides, start, landing
+            if s in surfaces:
+                return s
+        return "ground"
+
+    def _update_contacts(self, t: float) -> None:
+        """Called after a step whose collision found ``ncon`` changed state."""
+        d = self._data
+        # contacts and xpos belong to the state at the start of the last step
+        if self._airborne:
+            if d.ncon:
+                self._airborne = False
+                tk = self._takeoff
+                if tk is None:
+                    return
+                t0, p0, v0, surf0 = tk
+                if t - self.dt - t0 < _MIN_FLIGHT:
+                    return  # a bounce, not a flight
+                surf = self._classify()
+                xp = d.xpos[self._body_id]
+                fl = Flight(
+                    takeoff_time=t0, takeoff_position=p0,
+                    takeoff_velocity=v0,
+                    takeoff_surface=surf0, landing_time=t - self.dt,
+                    landing_position=(float(xp[0]), float(xp[1]), float(xp[2])),
+                    landing_surface=surf, line_x=self._line_x, distance=self._distance)
+                self._flights.append(fl)
+                if surf0 == "start platform":
+                    self._jump = fl
+                self._support = surf
+        elif not d.ncon:
+            self._airborne = True
+            xp, v = d.xpos[self._body_id], d.qvel
+            self._takeoff = (t - self.dt, (float(xp[0]), float(xp[1]), float(xp[2])),
+                             (float(v[0]), float(v[1]), float(v[2])), self._support)
+
+    # --------------------------------------------------------------- measuring
+    def _line_row(self) -> tuple[float | None, str | None]:
+        """Exact (unquantised) mean row of the visible line, or ``None`` and a reason."""
+        mj, d = self._mj, self._data
+        c = d.qpos[0:3]
+        mj.mju_quat2Mat(self._rot, d.qpos[3:7])
+        r = self._rot.reshape(3, 3)
+        fwd, up, right = r[:, 0], r[:, 2], -r[:, 1]
+        ends = np.array([[self._line_x, -self._line_half_width, self._line_z],
+                         [self._line_x, self._line_half_width, self._line_z]]) - c
+        depth = ends @ fwd
+        near = 1e-3
+        if depth[0] <= near and depth[1] <= near:
+            return None, "line behind the camera"
+        if depth[0] <= near or depth[1] <= near:
+            i, j = (0, 1) if depth[0] <= near else (1, 0)
+            s = (near - depth[j]) / (depth[i] - depth[j])
+            ends[i] = ends[j] + s * (ends[i] - ends[j])
+            depth[i] = near
+        f = self._f_true
+        cc = (self.resolution - 1) / 2
+        cols = cc + f * (ends @ right) / depth
+        rows = cc - f * (ends @ up) / depth
+        lo_c, hi_c = -0.5, self.resolution - 0.5
+        c0, c1 = float(cols[0]), float(cols[1])
+        r0, r1 = float(rows[0]), float(rows[1])
+        if c0 > c1:
+            c0, c1, r0, r1 = c1, c0, r1, r0
+        a, b = max(c0, lo_c), min(c1, hi_c)
+        if a >= b:
+            return None, "line left the image"
+        slope = (r1 - r0) / (c1 - c0) if c1 > c0 else 0.0
+        row = r0 + slope * ((a + b) / 2 - c0)
+        if not (-0.5 < row < self.resolution - 0.5):
+            return None, "line left the image"
+        # occlusion by the platforms (ray to the line point straight ahead)
+        target = np.array([self._line_x, min(max(float(c[1]), -1.0), 1.0), self._line_z])
+        for lo, hi in self._boxes:
+            if _segment_hits_box(np.asarray(c, dtype=np.float64), target, lo, hi):
+                return None, "line hidden by a platform"
+        return row, None
+
+    def _frame(self) -> tuple[Any, float | None, dict[str, float], str | None, float | None]:
+        """Capture the due frame: (image, phi, features, lost, exact row)."""
+        exact, why = self._line_row()
+        if self.render == "projected":
+            if exact is None:
+                return None, None, {}, why, None
+            dq = self._delta
+            row = float(np.round(exact + dq)) - dq
+            return None, (row - self.cy) / self.fy, {"row": row}, None, exact
+        mj, m, d = self._mj, self._model, self._data
+        mj.mj_kinematics(m, d)
+        mj.mj_camlight(m, d)
+        self._renderer.update_scene(d, camera=self._cam_id)
+        rgb = self._renderer.render()
+        bgr = rgb[:, :, ::-1]
+        row_m, feats, lost = _measure_red_line(rgb)
+        if row_m is None:
+            return bgr, None, feats, lost, exact
+        return bgr, (row_m - self.cy) / self.fy, feats, None, exact
+
+    def _observe(self, u: float, t: float) -> Observation:
+        frame = None
+        frame_time = None
+        phi = None
+        feats: Mapping[str, float] = {}
+        lost = None
+        info: dict[str, Any] | None = None
+        if self._n >= self._next_frame_step:
+            frame, phi, feats, lost, exact = self._frame()
+            frame_time = t
+            info = {"line_row": exact}
+            self._next_frame += 1
+            self._next_frame_step = math.ceil(self._next_frame / (self._fps * self.dt) - 1e-9)
+        if info is None:
+            info = {"flights": tuple(self._flights)} if self._flights else None
+        elif self._flights:
+            info["flights"] = tuple(self._flights)
+        truth = _Truth(self._static, self._snapshot(), t, self._jump, info, self._scratch)
+        return Observation(t=t, u_applied=np.array([u]), frame=frame, frame_time=frame_time,
+                           phi=phi, features=feats, lost=lost, contact=bool(self._data.ncon),
+                           truth=truth)
+
+    # ------------------------------------------------------------------- API
+    @property
+    def steps_to_next_frame(self) -> int:
+        """Number of :meth:`step` calls until (and including) the one that captures a frame."""
+        return max(self._next_frame_step - self._n, 1)
+
+    @property
+    def t(self) -> float:
+        """Plant clock (s)."""
+        return self._n * self.dt
+
+    def reset(self, seed: int | None = None) -> Observation:
+        """Put the robot back, standing still on the start platform, and observe.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Reseeds the quantisation-offset generator (the physics is deterministic).
+
+        Returns
+        -------
+        Observation
+            At ``t = 0``, with the first frame.
+
+        Examples
+        --------
+        >>> plant = MujocoJumper(quantization_offset=0.0)
+        >>> obs = plant.reset(seed=1)
+        >>> obs.t, obs.has_frame, bool(obs.contact)
+        (0.0, True, True)
+        """
+        self._check_open()
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self._draw_delta()
+        self._restore()
+        return self._observe(0.0, 0.0)
+
+    def step(self, u: ArrayLike) -> Observation:
+        """Apply the leg command ``u`` to both legs for one control period (1 ms).
+
+        Parameters
+        ----------
+        u : float or array_like of shape (1,)
+            Actuator command (ctrl units; force per leg ``gain * act``, ``act`` its
+            first-order lag). Positive pushes the body up.
+
+        Returns
+        -------
+        Observation
+
+        Raises
+        ------
+        PlantError
+            If ``u`` is NaN or infinite (not applied) or the plant is closed.
+
+        Examples
+        --------
+        >>> plant = MujocoJumper()
+        >>> _ = plant.reset()
+        >>> obs = plant.step(10.0)
+        >>> round(obs.t, 6), float(obs.u_applied[0])
+        (0.001, 10.0)
+        """
+        v = self._command(u)
+        if self._closed:
+            self._check_open()
+        d = self._data
+        if self._legs_enabled:
+            ctrl = self._ctrl
+            ctrl[0] = v
+            ctrl[1] = v
+        else:
+            v = 0.0
+        self._mj_step(self._model, d)
+        self._n += 1
+        t = self._n * self.dt
+        if self._airborne:
+            if d.ncon:
+                self._update_contacts(t)
+        elif not d.ncon:
+            self._update_contacts(t)
+        return self._observe(v, t)
+
+    def step_many(self, u: ArrayLike, n: int) -> Observation:
+        """Apply a constant leg command for up to ``n`` steps, stopping after a frame.
+
+        Equivalent to calling :meth:`step` ``k = min(n, steps_to_next_frame)`` times
+        with the same ``u`` and keeping the last observation, with less Python overhead
+        (no observation is built for the intermediate steps). Use
+        ``plant.step_many(u, plant.steps_to_next_frame)`` to run a frame-rate loop.
+
+        Parameters
+        ----------
+        u : float or array_like of shape (1,)
+            Leg command, as :meth:`step`.
+        n : int
+            Maximum number of steps (``>= 1``).
+
+        Returns
+        -------
+        Observation
+            Of the last step executed (its ``t`` says how many ran).
+
+        Examples
+        --------
+        >>> plant = MujocoJumper()
+        >>> _ = plant.reset()
+        >>> obs = plant.step_many(0.0, 1000)
+        >>> obs.has_frame, round(obs.t, 3)
+        (True, 0.017)
+        """
+        v = self._command(u)
+        self._check_open()
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+            raise ArgumentTypeError("n", "n must be an int")
+        if n < 1:
+            raise ArgumentError("n", None, f"n must be >= 1, got {n}")
+        k = min(int(n), self.steps_to_next_frame)
+        d, m, mjs = self._data, self._model, self._mj_step
+        if self._legs_enabled:
+            d.ctrl[0] = v
+            d.ctrl[1] = v
+        else:
+            v = 0.0
+        for _ in range(k):
+            mjs(m, d)
+            self._n += 1
+            if self._airborne:
+                if d.ncon:
+                    self._update_contacts(self._n * self.dt)
+            elif not d.ncon:
+                self._update_contacts(self._n * self.dt)
+        return self._observe(v, self._n * self.dt)
+
+    def set_tilt(self, angle: float) -> None:
+        """Move the ankle servos' set-point (rad from vertical, positive toward the gap).
+
+        The set-point is filtered with ``tilt_time_constant`` (0.1 s): allow about
+        0.4 s before pushing. The joints stop at 0 and 20 degrees.
+
+        Parameters
+        ----------
+        angle : float
+            Tilt in ``[0, 20 deg]`` (radians).
+
+        Raises
+        ------
+        ArgumentError
+            If ``angle`` is not finite or outside ``[0, 20 deg]``.
+
+        Examples
+        --------
+        >>> import math
+        >>> plant = MujocoJumper()
+        >>> plant.set_tilt(math.radians(20))
+        >>> obs = plant.step_many(0.0, 1000)
+        >>> for _ in range(30):
+        ...     obs = plant.step_many(0.0, 1000)
+        >>> round(math.degrees(obs.truth["body_pitch"]), 1)
+        20.0
+        """
+        self._check_open()
+        a = float(angle)
+        if not math.isfinite(a) or a < -1e-9 or a > _MAX_TILT + 1e-9:
+            raise ArgumentError("angle", None,
+                                f"tilt must be finite and in [0, {_MAX_TILT:.6f}] rad, got {angle}")
+        a = min(max(a, 0.0), _MAX_TILT)
+        self._data.ctrl[2] = a
+        self._data.ctrl[3] = a
+
+    def set_legs_enabled(self, enabled: bool) -> None:
+        """Switch the leg actuators on or off.
+
+        Off: activation and command are zeroed immediately (no leg force from the next
+        step on) and leg commands are ignored until the legs are enabled again.
+
+        Examples
+        --------
+        >>> plant = MujocoJumper()
+        >>> _ = plant.reset()
+        >>> _ = plant.step_many(200.0, 10)
+        >>> plant.set_legs_enabled(False)
+        >>> obs = plant.step(200.0)
+        >>> float(obs.u_applied[0]), float(obs.truth["leg_force"].sum())
+        (0.0, 0.0)
+        """
+        self._check_open()
+        self._legs_enabled = bool(enabled)
+        if not enabled:
+            d = self._data
+            d.ctrl[0] = d.ctrl[1] = 0.0
+            d.act[0] = d.act[1] = 0.0
+
+    def close(self) -> None:
+        """Release the renderer; the plant cannot be stepped afterwards."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> MujocoJumper:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (f"MujocoJumper(render={self.render!r}, resolution={self.resolution}, "
+                f"fps={self._fps:g})")
+
+
+def _segment_hits_box(p0: NDArray[np.float64], p1: NDArray[np.float64],
+                      lo: NDArray[np.float64], hi: NDArray[np.float64]) -> bool:
+    """Whether the open segment ``p0 -> p1`` passes through the box ``[lo, hi]`` (slabs)."""
+    t0, t1 = 0.0, 1.0
+    for i in range(3):
+        a, dd = float(p0[i]), float(p1[i] - p0[i])
+        if abs(dd) < 1e-12:
+            if a <= lo[i] or a >= hi[i]:
+                return False
+            continue
+        ta, tb = (lo[i] - a) / dd, (hi[i] - a) / dd
+        if ta > tb:
+            ta, tb = tb, ta
+        t0, t1 = max(t0, ta), min(t1, tb)
+        if t0 >= t1:
+            return False
+    return t1 > 1e-9 and t0 < 1 - 1e-9
+
+
+# HSV threshold of the red line (OpenCV hue in [0, 180)); low V keeps the partly
+# covered (anti-aliased) pixels, whose hue stays red against the dark background.
+_HSV_LOW = ((0, 120, 25), (170, 120, 25))
+_HSV_HIGH = ((10, 255, 255), (180, 255, 255))
+
+
+def _measure_red_line(rgb: NDArray[np.uint8]) -> tuple[float | None, dict[str, float], str | None]:
+    """Mean row of the red pixels (HSV threshold), the paper's line measurement."""
+    import cv2
+
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    mask = cv2.bitwise_or(cv2.inRange(hsv, _HSV_LOW[0], _HSV_HIGH[0]),
+                          cv2.inRange(hsv, _HSV_LOW[1], _HSV_HIGH[1]))
+    mom = cv2.moments(mask, binaryImage=True)
+    n = float(mom["m00"])
+    if n < 3:
+        return None, {}, "line not found"
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows[0] == 0 or rows[-1] == rgb.shape[0] - 1:
+        return None, {"pixels": n}, "line left the image"
+    row = float(mom["m01"]) / n
+    return row, {"row": row, "pixels": n, "top": float(rows[0]), "bottom": float(rows[-1])}, None
