@@ -19,7 +19,13 @@ from evrctl.exceptions import (
     PlantError,
     ShapeError,
 )
-from evrctl.hardware import OpenCVCamera, PinholeCamera, RoboMasterEP, TargetTracker
+from evrctl.hardware import (
+    MujocoJumper,
+    OpenCVCamera,
+    PinholeCamera,
+    RoboMasterEP,
+    TargetTracker,
+)
 from evrctl.models import (
     ConvolutionModel,
     DoubleIntegrator,
@@ -45,6 +51,7 @@ __all__ = [
     "ImpulseResponse",
     "InfeasibleJump",
     "LaggedActuator",
+    "MujocoJumper",
     "NonFiniteError",
     "NonIncreasingTimeError",
     "OpenCVCamera",

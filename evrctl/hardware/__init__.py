@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from evrctl.hardware.camera import PinholeCamera, Rectangle, horizontal_line
+from evrctl.hardware.mujoco_jumper import Flight, MujocoJumper
 from evrctl.hardware.opencv_camera import OpenCVCamera
 from evrctl.hardware.robomaster import AccelerationEmulator, LinkStatus, RoboMasterEP
 from evrctl.hardware.vision import (
@@ -15,8 +16,10 @@ from evrctl.hardware.vision import (
 
 __all__ = [
     "AccelerationEmulator",
+    "Flight",
     "LinkStatus",
     "Measurement",
+    "MujocoJumper",
     "OpenCVCamera",
     "PinholeCamera",
     "Rectangle",
