@@ -2,9 +2,10 @@
 
 :class:`FakeEP` listens on ``127.0.0.1`` (an ephemeral port by default), answers the
 plaintext protocol like the robot (``command;`` enters SDK mode, ``chassis speed x <vx>
-y <vy> z <wz>;`` sets the chassis speed, ``quit;`` leaves SDK mode; every command is
-answered ``ok;`` or ``error;``), records every command with its arrival time, lists
-protocol violations, and simulates the chassis as a first-order velocity loop::
+y <vy> z <wz>;`` sets the chassis speed, ``robot mode <mode>;`` is accepted, ``quit;``
+leaves SDK mode; every command is answered ``ok;`` or ``error;``), records every
+command with its arrival time, lists protocol violations, and simulates the chassis as a
+first-order velocity loop::
 
     tau * dv/dt = v_set - v            (closed form between commands)
 
@@ -42,6 +43,7 @@ from types import TracebackType
 __all__ = ["FakeEP", "Received"]
 
 _SPEED = re.compile(r"^chassis speed x (\S+) y (\S+) z (\S+)$")
+_MODE = re.compile(r"^robot mode (chassis_lead|gimbal_lead|free)$")
 _LIMITS = (3.5, 3.5, 600.0)
 _DISCONNECT = "<disconnect>"
 
@@ -89,6 +91,7 @@ class FakeEP:
     def __init__(self, port: int = 0, *, tau: float = 0.05) -> None:
         self.tau = float(tau)
         self.violations: list[str] = []
+        self.mode = "chassis_lead"
         self._log: list[Received] = []
         self._lock = threading.Lock()
         self._hang = False
@@ -300,6 +303,8 @@ class FakeEP:
             elif text == "quit":
                 sdk = False
                 self._set_speed(now, (0.0, 0.0, 0.0))
+            elif _MODE.match(text):
+                self.mode = text.rsplit(" ", 1)[1]
             else:
                 m = _SPEED.match(text)
                 sp = self._parse_speed(m, text, cid) if m is not None else None

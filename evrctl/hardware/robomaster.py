@@ -48,7 +48,7 @@ import threading
 import time
 import weakref
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from types import TracebackType
 from typing import Any, Protocol
@@ -276,7 +276,15 @@ class _ReplyError(Exception):
 class _SdkLink:
     """One blocking request/reply TCP connection to the SDK port."""
 
-    def __init__(self, host: str, port: int, connect_timeout: float, reply_timeout: float):
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        connect_timeout: float,
+        reply_timeout: float,
+        setup: tuple[str, ...] = (),
+    ):
+        self.setup = setup
         self.host = host
         self.port = port
         self.connect_timeout = connect_timeout
@@ -289,7 +297,7 @@ class _SdkLink:
         return self._sock is not None
 
     def open(self) -> None:
-        """Connect and enter SDK mode (``command;`` must be answered ``ok``)."""
+        """Connect, enter SDK mode (``command;`` must be answered ``ok``) and run setup."""
         self.close()
         sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -298,6 +306,8 @@ class _SdkLink:
         self._buf = b""
         try:
             self.request("command")
+            for cmd in self.setup:
+                self.request(cmd)
         except BaseException:
             self.close()
             raise
@@ -541,6 +551,9 @@ class RoboMasterEP:
         paces, e.g. on camera frames).
     close_camera : bool, default True
         Close ``camera`` in :meth:`close`.
+    setup : sequence of str, optional
+        SDK commands sent after ``command;`` on every (re)connection, e.g.
+        ``["robot mode free"]`` (without the ``;``); each must be answered ``ok``.
 
     Raises
     ------
@@ -590,6 +603,7 @@ class RoboMasterEP:
         retry_delay: float = 0.2,
         pace: bool = True,
         close_camera: bool = True,
+        setup: Sequence[str] = (),
     ) -> None:
         if not isinstance(host, str) or not host:
             raise ArgumentTypeError("host", f"host must be a non-empty str, got {host!r}")
@@ -617,11 +631,16 @@ class RoboMasterEP:
             max_speed=max_speed,
             n_inputs=self.n_inputs,
         )
+        setup_cmds = tuple(setup)
+        for i, cmd in enumerate(setup_cmds):
+            if not isinstance(cmd, str) or not cmd.strip() or ";" in cmd or not cmd.isascii():
+                raise ArgumentError("setup", i, f"setup[{i}] = {cmd!r} is not one SDK command")
         self._link = _SdkLink(
             host,
             port,
             _positive("connect_timeout", connect_timeout),
             _positive("reply_timeout", reply_timeout),
+            setup_cmds,
         )
         self._vision = vision
         self._close_camera = close_camera
@@ -758,7 +777,7 @@ class RoboMasterEP:
         if self._closed:
             raise PlantError("the RoboMaster EP adapter is closed")
         if self._failure is not None:
-            raise self._failure
+            raise PlantError(str(self._failure)) from self._failure
         if self._grabber is not None and self._grabber.lost is not None:
             got = self._grabber.latest()
             if got is None or got[0] <= self._seen_frame:

@@ -459,3 +459,17 @@ def test_closed_loop_frames_from_fake_chassis_through_target_tracker(ep: FakeEP)
         assert o.phi == pytest.approx((z0 - x) / width, rel=0.005)
     assert measured[-1].phi < measured[0].phi - 0.2  # the robot approached the target
     assert float(np.sqrt(np.mean(np.square(errs)))) < 2e-3  # measured 4e-4
+
+
+def test_setup_commands_run_on_every_connection(ep: FakeEP) -> None:
+    with robot(ep, setup=["robot mode free"]) as r:
+        r.step([0.1, 0.0])
+        ep.drop()
+        for _ in range(10):
+            r.step([0.1, 0.0])
+        assert r.status.reconnects == 1
+    assert ep.mode == "free"
+    for c in (1, 2):
+        assert ep.commands(connection=c)[:2] == ["command", "robot mode free"]
+    with pytest.raises(ArgumentError, match="setup"):
+        robot(ep, setup=["robot mode free; quit"])
