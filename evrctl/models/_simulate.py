@@ -332,7 +332,7 @@ def _trailing_diagonal_start(Phi: FloatArray) -> int:
     off = Phi.copy()
     np.fill_diagonal(off, 0.0)
     decoupled = ~off.any(axis=1)
-    s = Phi.shape[0]
+    s = int(Phi.shape[0])
     while s > 0 and decoupled[s - 1]:
         s -= 1
     return s
