@@ -645,7 +645,7 @@ class RoboMasterEP:
         self._vision = vision
         self._close_camera = close_camera
         self._state_lock = threading.Lock()  # emulator state
-        self._io_lock = threading.RLock()  # socket and the counters below
+        self._io_lock = threading.RLock()  # socket, _last_sent and the counters
         self._halt = threading.Event()
         self._closed = False
         self._failure: PlantError | None = None
@@ -684,19 +684,15 @@ class RoboMasterEP:
 
     @property
     def status(self) -> LinkStatus:
-        """Snapshot of the link counters (:class:`LinkStatus`)."""
-        with self._io_lock:
-            last = (
-                None
-                if self._last_sent is None
-                else (float(self._last_sent[0]), float(self._last_sent[1]))
-            )
-            return LinkStatus(
-                connected=self._link.is_open,
-                failure=None if self._failure is None else str(self._failure),
-                last_speed=last,
-                **self._counts,
-            )
+        """Snapshot of the link counters (:class:`LinkStatus`); never blocks on the link."""
+        sent = self._last_sent
+        last = None if sent is None else (float(sent[0]), float(sent[1]))
+        return LinkStatus(
+            connected=self._link.is_open,
+            failure=None if self._failure is None else str(self._failure),
+            last_speed=last,
+            **dict(self._counts),
+        )
 
     @property
     def emulator(self) -> AccelerationEmulator:
