@@ -371,6 +371,7 @@ class ConvolutionModel:
         *,
         hold: Hold = "zoh",
         truncation: Truncation = "error",
+        outputs: Outputs = "position",
     ) -> SimulationResult:
         """Exact response to a sampled input, gravity included.
 
@@ -387,11 +388,13 @@ class ConvolutionModel:
             Input interpolation (only ``"zoh"`` for a :class:`FIRBasis`).
         truncation : {"error", "ignore"}, default "error"
             See :meth:`to_ss`.
+        outputs : {"position", "acceleration", "all"}, default "position"
+            Which outputs to return, as in :meth:`to_ss` (accelerations include gravity).
 
         Returns
         -------
         SimulationResult
-            Outputs are the positions; ``inputs`` holds ``u`` (not the gravity input).
+            ``inputs`` holds ``u`` (not the constant gravity input).
 
         Raises
         ------
@@ -404,6 +407,9 @@ class ConvolutionModel:
         >>> t = np.linspace(0.0, 1.0, 11)
         >>> round(float(m.simulate(t, np.zeros(11)).outputs[0, -1]), 12)  # -g t^2/2
         -1.0
+        >>> res = m.simulate(t, np.ones(11), outputs="acceleration")   # 1 - e^{-t/0.1} - 2
+        >>> round(float(res.outputs[0, -1]), 6), res.output_labels
+        (-1.000045, ('a[0]',))
         """
         tt = check_time(t)
         uu = check_inputs(u, self.n_in, tt.size)
@@ -420,7 +426,7 @@ class ConvolutionModel:
                 )
             if xx.size != n:
                 xx = np.concatenate([xx, np.zeros(n - xx.size)])
-        A, B, C, _ = self.matrices(truncation=truncation)
+        A, B, C, D = self.matrices(outputs=outputs, truncation=truncation)
         U = np.vstack([uu, np.ones((1, tt.size))])
         if isinstance(self._basis, FIRBasis):
             if h != "zoh":
@@ -443,10 +449,10 @@ class ConvolutionModel:
         return SimulationResult(
             time=tt,
             states=X,
-            outputs=C @ X,
+            outputs=C @ X + D @ U,
             inputs=uu,
             state_labels=tuple(self.state_labels),
-            output_labels=tuple(self.output_labels("position")),
+            output_labels=tuple(self.output_labels(outputs)),
             input_labels=tuple(self.input_labels[:-1]),
             hold=h,
             model=repr(self),

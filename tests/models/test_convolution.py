@@ -70,6 +70,16 @@ class TestClosedForm:
                         exact = exact + COEFFS[i, j, k] * u0[j] * step_double_integral(t, tau)
                 assert relerr(res.outputs[i], exact) < 1e-12
 
+    def test_acceleration_output_constant_input(self, mimo: ConvolutionModel) -> None:
+        t = np.linspace(0.0, 1.0, 101)
+        u0 = np.array([1.5, -0.5])
+        res = mimo.simulate(t, np.repeat(u0[:, None], t.size, 1), outputs="all")
+        assert res.output_labels[-2:] == ("a[0]", "a[1]")
+        step = 1.0 - np.exp(-t[None, :] / TAUS[:, None])  # (n_basis, N)
+        exact = np.einsum("ijk,j,kn->in", COEFFS, u0, step) - GRAVITY[:, None]
+        assert relerr(res.outputs[4:], exact) < 1e-12
+        assert relerr(res.outputs[2:4], res.states[[1, 3]]) < 1e-15
+
     def test_sinusoid_linear_hold_converges(self, mimo: ConvolutionModel) -> None:
         w = np.array([2 * np.pi, 3.0])
         errs = []

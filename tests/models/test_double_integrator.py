@@ -5,6 +5,8 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from evrctl.exceptions import (
     ArgumentError,
@@ -81,6 +83,23 @@ class TestClosedForm:
             res1 = DoubleIntegrator(0.5).simulate(t, u[i], [2.0 * i, 2.0 * i + 1])
             np.testing.assert_allclose(res3.outputs[i], res1.outputs[0], rtol=1e-13, atol=1e-13)
         assert res3.state_labels == ("x[0]", "v[0]", "x[1]", "v[1]", "x[2]", "v[2]")
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    b=st.floats(0.05, 20.0) | st.floats(-20.0, -0.05),
+    seed=st.integers(0, 2**31 - 1),
+    hold=st.sampled_from(["zoh", "linear"]),
+)
+def test_embodied_invariance(b: float, seed: int, hold: str) -> None:
+    """x'' = b u driven by u / b is the unit-gain double integrator (b cancels)."""
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.01, 0.1, 30))
+    u = rng.normal(size=t.size)
+    x0 = rng.normal(size=2)
+    r_b = DoubleIntegrator(b).simulate(t, u / b, x0, hold=hold)  # type: ignore[arg-type]
+    r_1 = DoubleIntegrator(1.0).simulate(t, u, x0, hold=hold)  # type: ignore[arg-type]
+    np.testing.assert_allclose(r_b.states, r_1.states, rtol=1e-10, atol=1e-12)
 
 
 class TestPythonControl:
