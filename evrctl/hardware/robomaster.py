@@ -99,6 +99,12 @@ class EmulatorTick:
     watchdog : bool
         Whether the watchdog holds the chassis at rest (no command for longer than the
         watchdog timeout, or none since the last stop).
+
+    Examples
+    --------
+    >>> tick = AccelerationEmulator().tick(0.0)      # no command yet
+    >>> tick.watchdog, tick.speed.tolist()
+    (True, [0.0, 0.0])
     """
 
     speed: NDArray[np.float64]
@@ -388,6 +394,12 @@ class LinkStatus:
         Of those, the ones the robot acknowledged.
     last_speed : tuple of float or None
         Last speed the robot acknowledged (m/s), ``None`` before the first.
+
+    Examples
+    --------
+    >>> st = LinkStatus(True, None, 10, 0, 0, 0, 0, 1, 1, (0.0, 0.0))
+    >>> st.to_dict()["last_speed"], st.summary().splitlines()[0]
+    ([0.0, 0.0], 'connected        True')
     """
 
     connected: bool
@@ -419,7 +431,21 @@ class LinkStatus:
 
 
 class FrameSource(Protocol):
-    """Anything with ``read() -> (t, frame) | None`` and ``close()`` (e.g. OpenCVCamera)."""
+    """Anything with ``read() -> (t, frame) | None`` and ``close()`` (e.g. OpenCVCamera).
+
+    ``read`` may block until the next frame; :class:`RoboMasterEP` calls it from a
+    background thread and keeps only the newest frame.
+
+    Examples
+    --------
+    >>> class Still:
+    ...     def read(self):
+    ...         return 0.0, np.zeros((4, 4, 3), np.uint8)
+    ...     def close(self):
+    ...         pass
+    >>> Still().read()[1].shape
+    (4, 4, 3)
+    """
 
     def read(self) -> tuple[float, NDArray[np.uint8]] | None:
         """Block until the next frame; ``None`` when the stream is lost."""
@@ -431,16 +457,30 @@ class FrameSource(Protocol):
 
 
 class MeasurementLike(Protocol):
-    """What a vision callable returns (e.g. ``evrctl.hardware.vision.Measurement``)."""
+    """What a vision callable returns (e.g. ``evrctl.hardware.vision.Measurement``).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> m = SimpleNamespace(phi=None, features={}, lost="target left the image")
+    >>> m.phi is None and m.lost
+    'target left the image'
+    """
 
     @property
-    def phi(self) -> float | NDArray[np.float64] | None: ...
+    def phi(self) -> float | NDArray[np.float64] | None:
+        """``Phi_W`` of the frame, ``None`` when the target was not measured."""
+        ...
 
     @property
-    def features(self) -> Mapping[str, float]: ...
+    def features(self) -> Mapping[str, float]:
+        """Raw image features behind ``phi``."""
+        ...
 
     @property
-    def lost(self) -> str | None: ...
+    def lost(self) -> str | None:
+        """Why ``phi`` is ``None``."""
+        ...
 
 
 class _FrameGrabber:
