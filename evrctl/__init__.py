@@ -24,6 +24,7 @@ from evrctl.hardware import (
     OpenCVCamera,
     PinholeCamera,
     RoboMasterEP,
+    Rover,
     TargetTracker,
 )
 from evrctl.models import (
@@ -58,6 +59,7 @@ __all__ = [
     "PinholeCamera",
     "PlantError",
     "RoboMasterEP",
+    "Rover",
     "ShapeError",
     "SimulationResult",
     "TargetTracker",

@@ -6,6 +6,7 @@ from evrctl.hardware.camera import PinholeCamera, Rectangle, horizontal_line
 from evrctl.hardware.mujoco_jumper import Flight, MujocoJumper
 from evrctl.hardware.opencv_camera import OpenCVCamera
 from evrctl.hardware.robomaster import AccelerationEmulator, LinkStatus, RoboMasterEP
+from evrctl.hardware.rover import Rover, body_extent
 from evrctl.hardware.vision import (
     Measurement,
     TargetTracker,
@@ -24,7 +25,9 @@ __all__ = [
     "PinholeCamera",
     "Rectangle",
     "RoboMasterEP",
+    "Rover",
     "TargetTracker",
+    "body_extent",
     "horizontal_line",
     "measure_line",
     "measure_opening",

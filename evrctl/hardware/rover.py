@@ -1,0 +1,638 @@
+"""Simulated omnidirectional rover facing a planar target or an opening.
+
+:class:`Rover` is a :class:`~evrctl.hardware.base.Plant` modelled on the paper's
+touching and clearing set-up (Methods, "Hardware"; ``REFERENCE.md``): a DJI RoboMaster
+EP (mecanum wheels, velocity control only) whose acceleration input is emulated by a
+leaky integrator at 50 Hz, a camera on a pan mount, and a flat coloured target (or two
+markers bounding an opening) ahead.
+
+Dynamics (per axis; ``forward`` along the approach direction, ``lateral`` to the
+camera's right), control period ``dt``:
+
+1. Latency: the command ``u_k`` issued at ``t_k`` takes effect ``latency`` later (the
+   paper time-stamps commands 0.1 s in the future). ``obs.u_applied`` is the command
+   in effect during the step, as for the real adapter.
+2. Acceleration emulation (leaky integrator, time constant ``1/leak`` = 10 s):
+   ``w_k = w_{k-1} + dt (b u_k - leak w_{k-1})``, clipped to ``±max_speed``; ``w`` is
+   the chassis speed set-point, held for one period.
+3. Velocity loop (first order, time constant ``tau``): ``v' = (w - v) / tau``,
+   integrated exactly over each held segment, and ``x' = v``.
+
+For a constant ``u`` from rest this gives (continuous-time equivalent; the held
+right-end samples act as an extra ``-dt/2`` of delay, so ``s = t - latency + dt/2``)
+
+    w(s) = (b u / leak) (1 - exp(-leak s)),
+    x(s) = (b u / leak) [s - tau (1 - e^{-s/tau})
+           - ((1 - e^{-leak s}) / leak - tau (1 - e^{-s/tau})) / (1 - leak tau)].
+
+A general command sequence gives the superposition of these step responses,
+``x(t) = sum_k (u_k - u_{k-1}) x_step(t - k dt)`` (the plant is linear until the speed
+limit or a contact); the tests check the simulator against it within 1 %.
+
+Geometry (body frame ``x`` forward, ``y`` left, origin at the body centre): a
+rectangle ``body_length x body_width``; the pan axis at ``pan_axis``; the camera's
+optical centre ``pan_radius`` in front of the pan axis along the viewing direction.
+``approach`` (degrees, ``0`` front, ``90`` left, ``-90`` right, or ``"front"``,
+``"left"``, ``"right"``) is the direction the camera pans to and the rover drives
+toward; the target plane is perpendicular to it. The body's extent ahead of the camera
+along that direction, the distance a touch measures, is
+
+    body_extent = (L/2)|cos a| + (W/2)|sin a| - pan_axis·n - pan_radius.
+
+With the defaults (W = 25.4 cm, pan radius 3.15 cm) the left plus right extents give
+the paper's observable body width of 19.1 cm.
+
+The target plane is a wall: the body stops there (it cannot penetrate) and
+``contact`` is set. For an opening the wall has a gap of ``opening_width`` between two
+coloured markers; a body narrower than the gap and aligned with it drives through
+(``truth["passed"]``), otherwise it stops against the wall or rubs a marker
+(``truth["collided"]``).
+
+Vision (``phi`` = ``Phi_W``): ``Z / target_width`` for the target (1 / normalised
+width), ``Z / opening_width`` for an opening, with ``Z`` the camera-to-plane distance.
+``render="image"`` renders each frame with :class:`~evrctl.hardware.camera.PinholeCamera`
+and measures it with :class:`~evrctl.hardware.vision.TargetTracker`;
+``render="projected"`` (default, fast) uses
+:meth:`~evrctl.hardware.camera.PinholeCamera.project_edges`, whose error model matches
+the image path. Features include ``"center"`` (normalised horizontal offset of the
+target or gap centre; it decreases when the rover moves right, ``u[1] > 0``).
+
+Examples
+--------
+>>> rover = Rover(b=1.0, distance=1.5, seed=0)
+>>> obs = rover.reset(seed=0)
+>>> round(obs.phi, 2)                       # Z / w = 1.5 / 0.15
+10.0
+>>> for _ in range(100):
+...     obs = rover.step([0.3, 0.0])        # accelerate toward the target for 2 s
+>>> bool(obs.truth["Z"] < 1.5), obs.contact
+(True, False)
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from types import TracebackType
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from evrctl.exceptions import ArgumentError, PlantError
+from evrctl.hardware.base import Observation
+from evrctl.hardware.camera import DEFAULT_BACKGROUND, EDGE_HALFWIDTH, PinholeCamera, Rectangle
+
+__all__ = ["TARGET_BGR", "TARGET_HSV", "Rover", "body_extent"]
+
+#: Default target / marker colour (BGR, red).
+TARGET_BGR: tuple[int, int, int] = (40, 40, 200)
+#: HSV threshold matching :data:`TARGET_BGR` (hue wraps around 180).
+TARGET_HSV: tuple[tuple[int, int, int], tuple[int, int, int]] = ((170, 120, 70), (10, 255, 255))
+
+_APPROACH = {"front": 0.0, "left": 90.0, "right": -90.0, "back": 180.0}
+_BORDER = EDGE_HALFWIDTH + 5  # px: vision needs this much room beyond an edge
+_NEAR = 0.01  # m: planes closer than this are not imaged
+
+
+def _approach_deg(approach: float | str) -> float:
+    if isinstance(approach, str):
+        if approach not in _APPROACH:
+            raise ArgumentError(
+                "approach", None, f"approach must be one of {sorted(_APPROACH)} or degrees"
+            )
+        return _APPROACH[approach]
+    a = float(approach)
+    if not math.isfinite(a):
+        raise ArgumentError("approach", None, "approach must be finite (degrees)")
+    return a
+
+
+def body_extent(
+    approach: float | str = "front",
+    *,
+    body_width: float = 0.254,
+    body_length: float = 0.32,
+    pan_axis: tuple[float, float] | None = None,
+    pan_radius: float = 0.0315,
+) -> float:
+    """True body extent ahead of the camera along ``approach`` (m).
+
+    This is the camera-to-plane distance when the body touches a plane perpendicular
+    to ``approach``: what an uncalibrated touch measures (in embodied units).
+
+    Parameters
+    ----------
+    approach : float or str
+        Degrees in the body frame (``0`` front, ``90`` left, ``-90`` right) or a name.
+    body_width, body_length : float
+        Body rectangle (m).
+    pan_axis : tuple of float, optional
+        Pan axis ``(x, y)`` in the body frame (m, ``x`` forward, ``y`` left, origin at
+        the body centre); default ``(body_length/2 - 0.08, 0.02)``.
+    pan_radius : float
+        Distance of the optical centre in front of the pan axis (m).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> round(body_extent("left") + body_extent("right"), 4)   # observable width
+    0.191
+    """
+    a = math.radians(_approach_deg(approach))
+    px, py = pan_axis if pan_axis is not None else (body_length / 2 - 0.08, 0.02)
+    c, s = math.cos(a), math.sin(a)
+    h = body_length / 2 * abs(c) + body_width / 2 * abs(s)
+    return h - (px * c + py * s) - pan_radius
+
+
+class Rover:
+    """Simulated omnidirectional rover (a :class:`~evrctl.hardware.base.Plant`).
+
+    Parameters
+    ----------
+    b : float
+        Unknown input gain (m/s² of emulated acceleration per unit command).
+    distance : float
+        Initial camera-to-plane distance ``Z`` (m).
+    target : {"target", "opening"}
+        A flat target or an opening between two markers.
+    target_width, target_height : float
+        Target size (m).
+    opening_width : float
+        Gap between the markers' inner edges (m).
+    marker_width, marker_height : float
+        Size of each opening marker (m).
+    lateral_offset : float
+        Initial offset of the target (or gap) centre to the camera's right (m).
+    vertical_offset : float
+        Target centre below the optical axis (m).
+    color : tuple of int
+        Target / marker BGR colour.
+    approach : float or str
+        Approach direction (degrees in the body frame or ``"front"``, ``"left"``,
+        ``"right"``); the camera pans to face it.
+    body_width, body_length : float
+        Body rectangle (m).
+    pan_axis : tuple of float, optional
+        Pan axis ``(x, y)`` in the body frame (m); default ``(body_length/2 - 0.08,
+        0.02)``: set back from the front and offset to the left.
+    pan_radius : float
+        Optical centre in front of the pan axis (m).
+    dt : float
+        Control period (s).
+    latency : float
+        Command latency (s).
+    tau : float
+        Velocity-loop time constant (s); ``0`` for an ideal velocity loop.
+    leak : float
+        Leak rate of the acceleration emulation (1/s).
+    max_speed : float
+        Chassis speed limit per axis (m/s).
+    render : {"projected", "image"}
+        Measurement path (see the module docstring).
+    camera : PinholeCamera, optional
+        Default: 1536x864, 120° horizontal field of view, 30 fps, default blur and
+        noise.
+    subpixel : bool
+        Sub-pixel edges (default) or integer pixel-boundary edges.
+    hsv_low, hsv_high : tuple of int
+        Vision threshold (image mode).
+    seed : int, optional
+        Seed of the camera's random stream (re-seeded by :meth:`reset`).
+
+    Attributes
+    ----------
+    dt : float
+    n_inputs : int
+        2: ``u = [forward, lateral]``; ``u[0] > 0`` drives toward the target,
+        ``u[1] > 0`` to the camera's right.
+
+    Notes
+    -----
+    ``obs.truth`` keys: ``t``, ``Z`` (camera-to-plane distance, m), ``frame_Z`` (at the
+    frame's exposure), ``lateral`` (target / gap centre to the camera's right, m),
+    ``body_extent`` (m), ``target_width`` (target width or opening width, m), ``b``,
+    ``position`` and ``velocity`` (body, ``[forward, lateral]``, m and m/s from the
+    start), ``speed_command`` (``w``), ``u_commanded``, ``contact``, ``collided``,
+    ``passed``, ``fits`` (opening wider than the body).
+
+    Examples
+    --------
+    >>> with Rover(approach="left", seed=1) as rover:
+    ...     obs = rover.reset()
+    ...     round(obs.truth["body_extent"], 4)
+    0.0755
+    """
+
+    n_inputs: int = 2
+
+    def __init__(
+        self,
+        *,
+        b: float = 1.0,
+        distance: float = 1.5,
+        target: Literal["target", "opening"] = "target",
+        target_width: float = 0.15,
+        target_height: float = 0.2,
+        opening_width: float = 0.25,
+        marker_width: float = 0.1,
+        marker_height: float = 0.3,
+        lateral_offset: float = 0.0,
+        vertical_offset: float = 0.0,
+        color: tuple[int, int, int] = TARGET_BGR,
+        approach: float | str = "front",
+        body_width: float = 0.254,
+        body_length: float = 0.32,
+        pan_axis: tuple[float, float] | None = None,
+        pan_radius: float = 0.0315,
+        dt: float = 0.02,
+        latency: float = 0.1,
+        tau: float = 0.1,
+        leak: float = 0.1,
+        max_speed: float = 3.5,
+        render: Literal["projected", "image"] = "projected",
+        camera: PinholeCamera | None = None,
+        subpixel: bool = True,
+        hsv_low: tuple[int, int, int] = TARGET_HSV[0],
+        hsv_high: tuple[int, int, int] = TARGET_HSV[1],
+        seed: int | None = None,
+    ) -> None:
+        pos = {
+            "distance": distance, "target_width": target_width, "target_height": target_height,
+            "opening_width": opening_width, "marker_width": marker_width,
+            "marker_height": marker_height, "body_width": body_width,
+            "body_length": body_length, "dt": dt, "max_speed": max_speed,
+        }
+        for name, val in pos.items():
+            if not (math.isfinite(val) and val > 0):
+                raise ArgumentError(name, None, f"{name} must be finite and > 0, got {val}")
+        nonneg = {"latency": latency, "tau": tau, "leak": leak, "pan_radius": pan_radius}
+        for name, val in nonneg.items():
+            if not (math.isfinite(val) and val >= 0):
+                raise ArgumentError(name, None, f"{name} must be finite and >= 0, got {val}")
+        for name, val in (("b", b), ("lateral_offset", lateral_offset),
+                          ("vertical_offset", vertical_offset)):
+            if not math.isfinite(val):
+                raise ArgumentError(name, None, f"{name} must be finite, got {val}")
+        if target not in ("target", "opening"):
+            raise ArgumentError(
+                "target", None, f"target must be 'target' or 'opening', got {target!r}"
+            )
+        if render not in ("projected", "image"):
+            raise ArgumentError(
+                "render", None, f"render must be 'projected' or 'image', got {render!r}"
+            )
+        self.b = float(b)
+        self.distance = float(distance)
+        self.target = target
+        self.target_width = float(target_width)
+        self.target_height = float(target_height)
+        self.opening_width = float(opening_width)
+        self.marker_width = float(marker_width)
+        self.marker_height = float(marker_height)
+        self.lateral_offset = float(lateral_offset)
+        self.vertical_offset = float(vertical_offset)
+        self.color = (int(color[0]), int(color[1]), int(color[2]))
+        self.approach = _approach_deg(approach)
+        self.body_width = float(body_width)
+        self.body_length = float(body_length)
+        self.pan_axis = pan_axis if pan_axis is not None else (body_length / 2 - 0.08, 0.02)
+        self.pan_radius = float(pan_radius)
+        self.dt = float(dt)
+        self.latency = float(latency)
+        self.tau = float(tau)
+        self.leak = float(leak)
+        self.max_speed = float(max_speed)
+        self.render = render
+        self.subpixel = bool(subpixel)
+        self.hsv_low = hsv_low
+        self.hsv_high = hsv_high
+        self.camera = camera if camera is not None else PinholeCamera(
+            1536, 864, fov=120.0, fps=30.0, seed=seed
+        )
+        self._seed = seed
+
+        a = math.radians(self.approach)
+        n = (math.cos(a), math.sin(a))
+        right = (math.sin(a), -math.cos(a))
+        px, py = self.pan_axis
+        # camera offset from the body centre, in the task frame (forward, lateral)
+        self._cam_fwd = px * n[0] + py * n[1] + self.pan_radius
+        self._cam_lat = px * right[0] + py * right[1]
+        # body half-extents along the approach direction and across it
+        self._h_fwd = self.body_length / 2 * abs(n[0]) + self.body_width / 2 * abs(n[1])
+        self._h_lat = self.body_length / 2 * abs(n[1]) + self.body_width / 2 * abs(n[0])
+        self.body_extent = self._h_fwd - self._cam_fwd
+        if self.body_extent <= 0:
+            raise ArgumentError("pan_axis", None, "the camera must be inside the body outline")
+        if self.body_extent >= self.distance:
+            raise ArgumentError(
+                "distance", None,
+                f"distance {self.distance} m must exceed the body extent {self.body_extent:.3f} m",
+            )
+        m = self.latency / self.dt
+        self._lag_steps = math.floor(m + 1e-9)
+        self._lag_frac = (m - self._lag_steps) * self.dt
+        if self._lag_frac < 1e-12:
+            self._lag_frac = 0.0
+        self._tracker: Any = None
+        self.reset(seed)
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self, seed: int | None = None) -> Observation:
+        """Put the rover at rest ``distance`` from the plane and observe a first frame.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Re-seeds the camera (sub-pixel offset, noise, drops); ``None`` continues
+            the current stream.
+        """
+        self.camera.reset(seed)
+        self._t = 0.0
+        self._k = 0
+        self._x = [0.0, 0.0]  # body position (forward, lateral), m
+        self._v = [0.0, 0.0]  # body velocity, m/s
+        self._w = [0.0, 0.0]  # speed set-point of the emulation, m/s
+        n_hist = self._lag_steps + 2
+        self._w_hist: deque[tuple[float, float]] = deque([(0.0, 0.0)] * n_hist, maxlen=n_hist)
+        self._u_hist: deque[tuple[float, float]] = deque([(0.0, 0.0)] * n_hist, maxlen=n_hist)
+        self._plane = self._cam_fwd + self.distance  # plane position along forward
+        self._target_lat = self._cam_lat + self.lateral_offset
+        self._contact = False
+        self._collided = False
+        self._passed = False
+        self._pending: list[tuple[float, float, dict[str, Any]]] = []
+        if self.render == "image":
+            from evrctl.hardware.vision import TargetTracker
+
+            cam = self.camera
+            kind: Literal["width", "opening"] = "width" if self.target == "target" else "opening"
+            self._tracker = TargetTracker(
+                kind, hsv_low=self.hsv_low, hsv_high=self.hsv_high, fx=cam.fx, cx=cam.cx,
+                subpixel=self.subpixel,
+            )
+        frame = self._expose(0.0, self._x[0], self._x[1])
+        return self._observation(np.zeros(2), (0.0, 0.0), [(0.0, frame)])
+
+    def step(self, u: ArrayLike) -> Observation:
+        """Apply ``u = [forward, lateral]`` for one period ``dt`` and observe.
+
+        A scalar (or shape ``(1,)``) command is taken as ``[u, 0]``.
+
+        Raises
+        ------
+        PlantError
+            If ``u`` is not finite or has the wrong size; it is never applied and the
+            plant state is unchanged.
+        """
+        try:
+            arr = np.asarray(u, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise PlantError(f"command u is not numeric: {u!r}") from exc
+        if arr.size == 1:
+            uk = (float(arr[0]), 0.0)
+        elif arr.size == 2:
+            uk = (float(arr[0]), float(arr[1]))
+        else:
+            raise PlantError(f"command u must have 2 elements [forward, lateral], got {arr.size}")
+        if not (math.isfinite(uk[0]) and math.isfinite(uk[1])):
+            raise PlantError(f"non-finite command u = {list(uk)} refused (never applied)")
+
+        dt = self.dt
+        # acceleration emulation (runs at issue time; its output is applied after latency)
+        w = [0.0, 0.0]
+        for i in range(2):
+            wi = self._w[i] + dt * (self.b * uk[i] - self.leak * self._w[i])
+            w[i] = min(max(wi, -self.max_speed), self.max_speed)
+        self._w = w
+        self._w_hist.append((w[0], w[1]))
+        self._u_hist.append(uk)
+        # set-points held at the chassis during [t, t + dt)
+        m = self._lag_steps
+        w_now = self._w_hist[-1 - m]
+        u_now = self._u_hist[-1 - m]
+        if self._lag_frac > 0:
+            w_prev = self._w_hist[-2 - m]
+            segs = [(self._lag_frac, w_prev), (dt - self._lag_frac, w_now)]
+        else:
+            segs = [(dt, w_now)]
+
+        t0 = self._t
+        t1 = (self._k + 1) * dt
+        x0, v0 = list(self._x), list(self._v)
+        frames: list[tuple[float, dict[str, Any] | None]] = []
+        for tf in self.camera.exposures_between(t0, t1):
+            xf, _ = self._advance(x0, v0, segs, tf - t0)
+            fwd, lat = self._constrain_position(xf[0], xf[1], x0[0])
+            frames.append((tf, self._expose(tf, fwd, lat)))
+        x1, v1 = self._advance(x0, v0, segs, dt)
+        self._x, self._v = x1, v1
+        self._apply_constraints(x0[0])
+        self._t = t1
+        self._k += 1
+        return self._observation(np.array(u_now), uk, frames)
+
+    def close(self) -> None:
+        """Stop the rover (zero speed); the simulator holds no device."""
+        self._w = [0.0, 0.0]
+        self._v = [0.0, 0.0]
+
+    def __enter__(self) -> Rover:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ dynamics
+    def _advance(
+        self,
+        x: Sequence[float],
+        v: Sequence[float],
+        segs: Sequence[tuple[float, tuple[float, float]]],
+        h: float,
+    ) -> tuple[list[float], list[float]]:
+        """Exact first-order velocity loop over held set-point segments for time h."""
+        xo, vo = list(x), list(v)
+        tau = self.tau
+        remaining = h
+        for dur, wseg in segs:
+            d = min(dur, remaining)
+            if d <= 0:
+                break
+            e = math.exp(-d / tau) if tau > 0 else 0.0
+            g = tau * (1.0 - e)
+            for i in range(2):
+                c = wseg[i]
+                xo[i] += c * d + (vo[i] - c) * g
+                vo[i] = c + (vo[i] - c) * e
+            remaining -= d
+        return xo, vo
+
+    def _constrain_position(self, fwd: float, lat: float, fwd_prev: float) -> tuple[float, float]:
+        """Where the wall / markers would hold a body that moved to (fwd, lat)."""
+        front = fwd + self._h_fwd
+        if front <= self._plane or self._passed:
+            return fwd, lat
+        if self.target == "target":
+            return self._plane - self._h_fwd, lat
+        lo = self._target_lat - self.opening_width / 2 + self._h_lat
+        hi = self._target_lat + self.opening_width / 2 - self._h_lat
+        entered = fwd_prev + self._h_fwd > self._plane + 1e-12
+        if lo <= lat <= hi:
+            return fwd, lat
+        if entered and lo <= hi:  # straddling the gap: the markers hold it laterally
+            return fwd, min(max(lat, lo), hi)
+        return self._plane - self._h_fwd, lat
+
+    def _apply_constraints(self, fwd_prev: float) -> None:
+        fwd, lat = self._x
+        new_fwd, new_lat = self._constrain_position(fwd, lat, fwd_prev)
+        self._contact = False
+        if new_fwd != fwd:
+            self._x[0] = new_fwd
+            self._v[0] = min(self._v[0], 0.0)
+            self._contact = True
+            if self.target == "opening":
+                self._collided = True
+        if new_lat != lat:
+            self._x[1] = new_lat
+            self._v[1] = 0.0
+            self._contact = True
+            self._collided = True
+        if abs(self._x[0] + self._h_fwd - self._plane) < 1e-9 and self.target == "target":
+            self._contact = True
+        if self.target == "opening" and self._x[0] - self._h_fwd > self._plane:
+            self._passed = True
+
+    # ------------------------------------------------------------------ sensing
+    def _scene(self, fwd: float, lat: float) -> tuple[float, list[Rectangle]]:
+        Z = self._plane - (fwd + self._cam_fwd)
+        xc = self._target_lat - (lat + self._cam_lat)
+        if Z <= _NEAR:
+            return Z, []
+        if self.target == "target":
+            rects = [Rectangle(xc, self.vertical_offset, Z, self.target_width,
+                               self.target_height, self.color)]
+        else:
+            off = self.opening_width / 2 + self.marker_width / 2
+            rects = [
+                Rectangle(xc - off, self.vertical_offset, Z, self.marker_width,
+                          self.marker_height, self.color),
+                Rectangle(xc + off, self.vertical_offset, Z, self.marker_width,
+                          self.marker_height, self.color),
+            ]
+        return Z, rects
+
+    def _expose(self, tf: float, fwd: float, lat: float) -> dict[str, Any]:
+        """Measure a frame exposed at tf with the body at (fwd, lat)."""
+        Z, rects = self._scene(fwd, lat)
+        out: dict[str, Any] = {"Z": Z, "frame": None, "phi": None, "features": {}, "lost": None}
+        if self.camera.draw_drop():
+            out["lost"] = "frame dropped"
+            return out
+        name = "target" if self.target == "target" else "opening"
+        if self.render == "image":
+            frame = self.camera.render(rects, background=DEFAULT_BACKGROUND)
+            out["frame"] = frame
+            m = self._tracker.measure(frame)
+            out["phi"], out["features"], out["lost"] = m.phi, dict(m.features), m.lost
+            return out
+        if not rects:
+            out["lost"] = f"{name} behind the camera"
+            return out
+        cam = self.camera
+        edges = cam.project_edges(rects, quantize=not self.subpixel)
+        W = cam.width
+        if self.target == "target":
+            left, right = float(edges[0, 0]), float(edges[0, 1])
+            if left < _BORDER or right > W - 1 - _BORDER:
+                out["lost"] = "target left the image"
+                return out
+            width = right - left
+            out["phi"] = cam.fx / width
+            out["features"] = {"left": left, "right": right,
+                               "center": ((left + right) / 2 - cam.cx) / cam.fx,
+                               "width_px": width}
+        else:
+            a_r, b_l = float(edges[0, 1]), float(edges[1, 0])
+            if edges[0, 1] < 0.5 or edges[1, 0] > W - 0.5:
+                out["lost"] = "only one opening marker found"
+                return out
+            if a_r < _BORDER or b_l > W - 1 - _BORDER:
+                out["lost"] = "opening left the image"
+                return out
+            gap = b_l - a_r
+            out["phi"] = cam.fx / gap
+            out["features"] = {"left": a_r, "right": b_l,
+                               "center": ((a_r + b_l) / 2 - cam.cx) / cam.fx,
+                               "gap_px": gap}
+        return out
+
+    def _observation(
+        self,
+        u_applied: NDArray[np.float64],
+        u_cmd: tuple[float, float],
+        frames: list[tuple[float, dict[str, Any] | None]],
+    ) -> Observation:
+        lat_cam = self.camera.latency
+        for tf, rec in frames:
+            if rec is not None:
+                self._pending.append((tf + lat_cam, tf, rec))
+        due = [p for p in self._pending if p[0] <= self._t + 1e-9]
+        if due:
+            self._pending = [p for p in self._pending if p[0] > self._t + 1e-9]
+        Z = self._plane - (self._x[0] + self._cam_fwd)
+        truth: dict[str, Any] = {
+            "t": self._t,
+            "Z": Z,
+            "lateral": self._target_lat - (self._x[1] + self._cam_lat),
+            "body_extent": self.body_extent,
+            "target_width": self.target_width if self.target == "target" else self.opening_width,
+            "b": self.b,
+            "position": (self._x[0], self._x[1]),
+            "velocity": (self._v[0], self._v[1]),
+            "speed_command": (self._w[0], self._w[1]),
+            "u_commanded": u_cmd,
+            "contact": self._contact,
+            "collided": self._collided,
+            "passed": self._passed,
+            "fits": self.target == "opening" and 2 * self._h_lat < self.opening_width,
+        }
+        if not due:
+            return Observation(t=self._t, u_applied=u_applied, contact=self._contact, truth=truth)
+        _, tf, rec = due[-1]
+        truth["frame_Z"] = rec["Z"]
+        return Observation(
+            t=self._t,
+            u_applied=u_applied,
+            frame=rec["frame"],
+            frame_time=tf,
+            phi=rec["phi"],
+            features=rec["features"],
+            lost=rec["lost"],
+            contact=self._contact,
+            truth=truth,
+        )
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def t(self) -> float:
+        """Plant clock (s)."""
+        return self._t
+
+    def __repr__(self) -> str:
+        return (
+            f"Rover(b={self.b}, distance={self.distance}, target={self.target!r}, "
+            f"approach={self.approach}, render={self.render!r})"
+        )
