@@ -1,0 +1,152 @@
+"""Embodied state feedback: the closed loop does not depend on b or d."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from evrctl.exceptions import ArgumentError, ShapeError
+from evrctl.models import (
+    ConvolutionModel,
+    DoubleIntegrator,
+    ExponentialBasis,
+    FIRBasis,
+    LaggedActuator,
+)
+from evrctl.synthesis.feedback import (
+    closed_loop,
+    closed_loop_poles,
+    embodied_model,
+    embodied_state_feedback,
+)
+
+
+def _sorted(p: np.ndarray) -> np.ndarray:
+    p = np.asarray(p, dtype=complex)
+    return p[np.lexsort((p.imag, p.real))]
+
+
+POLE_SETS = [
+    np.array([-1.0, -2.0]),
+    np.array([-1.0 + 1.0j, -1.0 - 1.0j]),
+    np.array([-0.5, -3.0]),
+    np.array([-2.0 + 0.5j, -2.0 - 0.5j]),
+]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    b=st.floats(0.05, 20.0),
+    d=st.floats(0.01, 10.0),
+    which=st.integers(0, len(POLE_SETS) - 1),
+    negative=st.booleans(),
+)
+def test_true_plant_poles_equal_design_poles(
+    b: float, d: float, which: int, negative: bool
+) -> None:
+    """The paper's central claim, eq. (bcancelsdoubleint)."""
+    poles = POLE_SETS[which]
+    bb = -b if negative else b  # a signed gain (u pushes toward decreasing phi) also cancels
+    K = embodied_state_feedback(DoubleIntegrator(), poles=poles)
+    got = closed_loop_poles(DoubleIntegrator(b=bb), K, d=d)
+    assert np.allclose(got, _sorted(poles), rtol=0.0, atol=1e-9)
+
+
+@settings(max_examples=50, deadline=None)
+@given(b=st.floats(0.05, 20.0), d=st.floats(0.01, 10.0), tau=st.floats(0.02, 0.5))
+def test_lagged_actuator_poles_invariant(b: float, d: float, tau: float) -> None:
+    poles = np.array([-2.0, -3.0, -4.0])
+    K = embodied_state_feedback(LaggedActuator(b=1.0, tau=tau), poles=poles)
+    got = closed_loop_poles(LaggedActuator(b=b, tau=tau), K, d=d)
+    assert np.allclose(got, _sorted(poles), rtol=0.0, atol=1e-8)
+
+
+def test_lqr_default_and_multi_axis() -> None:
+    K = embodied_state_feedback(DoubleIntegrator(axes=2))
+    assert K.shape == (2, 4)
+    # LQR with Q = I, R = I on x'' = u: K = [1, sqrt(3)] per axis
+    assert np.allclose(K[0, :2], [1.0, np.sqrt(3.0)])
+    A = embodied_model(DoubleIntegrator(axes=2)).A
+    B = embodied_model(DoubleIntegrator(axes=2)).B
+    design = _sorted(np.linalg.eigvals(A - B @ K))
+    cl1 = closed_loop_poles(DoubleIntegrator(b=0.3, axes=2), K)
+    cl2 = closed_loop_poles(DoubleIntegrator(b=11.0, axes=2), K, d=4.0)
+    assert np.allclose(cl1, cl2, atol=1e-12)
+    assert np.allclose(cl1, design, atol=1e-12)
+
+
+def test_reference_is_in_embodied_units() -> None:
+    K = embodied_state_feedback(DoubleIntegrator(), poles=[-1.0, -2.0])
+    for b in (0.5, 2.0):
+        cl = closed_loop(DoubleIntegrator(b=b), K)
+        # a step of x_ref = 1 embodied unit ends at x = b true units
+        assert float(control.dcgain(cl)[0, 0]) == pytest.approx(b)
+        assert cl.output_labels == ["x[0]", "v[0]", "u[0]"]
+
+
+def test_estimate_error_changes_the_loop() -> None:
+    K = embodied_state_feedback(DoubleIntegrator(), poles=[-1.0, -2.0])
+    exact = closed_loop_poles(DoubleIntegrator(b=2.0), K, d=3.0)
+    wrong = closed_loop_poles(DoubleIntegrator(b=2.0), K, d=3.0, d_over_b=1.5 * 1.2)
+    assert np.allclose(exact, [-2.0, -1.0])
+    assert not np.allclose(wrong, exact, atol=1e-3)
+    # with the estimate 20 % high the loop gain is 1.2: x'' = -1.2 K x
+    assert np.allclose(np.real(np.poly(wrong)), [1.0, 3.6, 2.4])
+
+
+def test_convolution_model_embodied_and_characteristic_units() -> None:
+    conv = ConvolutionModel(ExponentialBasis([0.05, 0.2]), [0.1, 0.3])  # DC gain 0.4
+    poles = np.array([-2.0, -3.0, -4.0, -30.0])
+    K = embodied_state_feedback(conv, poles=poles)
+    for b in (0.1, 0.4, 5.0):
+        assert np.allclose(closed_loop_poles(conv, K, b=b, d=0.7), _sorted(poles), atol=1e-8)
+    # characteristic unit: the model is used as identified (G/d), scale d
+    Kc = embodied_state_feedback(conv, poles=poles, unit="characteristic")
+    assert not np.allclose(K, Kc)
+    assert np.allclose(
+        closed_loop_poles(conv, Kc, b=2.5, unit="characteristic"), _sorted(poles), atol=1e-8
+    )
+
+
+def test_fir_model_discrete_design() -> None:
+    fir = ConvolutionModel(FIRBasis(3, 0.01), [0.2, 0.5, 0.3])
+    K = embodied_state_feedback(fir)
+    p = closed_loop_poles(fir, K, b=4.0)
+    assert np.all(np.abs(p) < 1.0)
+    assert np.allclose(p, closed_loop_poles(fir, K, b=0.1), atol=1e-9)
+    assert closed_loop(fir, K).dt == pytest.approx(0.01)
+
+
+def test_inverse_dynamics_is_explicit_and_warns() -> None:
+    lag = LaggedActuator(b=0.2, tau=0.1)
+    with pytest.warns(UserWarning, match="robustness"):
+        K = embodied_state_feedback(lag, poles=[-1.0, -2.0], law="inverse_dynamics")
+    assert K.shape == (1, 2)
+    with pytest.warns(UserWarning, match="robustness"):
+        cl = closed_loop(lag, K, b=3.0, law="inverse_dynamics", inverse_rate=25.0)
+    p = _sorted(np.linalg.eigvals(cl.A))
+    # X'' = K e exactly: the design poles, plus the inversion's convergence rate
+    assert np.allclose(p, _sorted(np.array([-25.0, -2.0, -1.0])), atol=1e-8)
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ShapeError, match="poles"):
+        embodied_state_feedback(DoubleIntegrator(), poles=[-1.0])
+    with pytest.raises(ArgumentError, match="not both"):
+        embodied_state_feedback(DoubleIntegrator(), poles=[-1.0, -2.0], Q=np.eye(2))
+    with pytest.raises(ShapeError, match="K must have shape"):
+        closed_loop(DoubleIntegrator(), np.ones((1, 3)))
+    with pytest.raises(ArgumentError, match="unit"):
+        embodied_state_feedback(DoubleIntegrator(), unit="metres")  # type: ignore[arg-type]
+
+
+def test_estimate_duck_typing() -> None:
+    class Est:
+        d_over_b = 3.0
+        b_over_d = 1 / 3.0
+
+    K = embodied_state_feedback(Est(), poles=[-1.0, -2.0])
+    assert np.allclose(K, [[2.0, 3.0]])
