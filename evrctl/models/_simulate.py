@@ -381,7 +381,9 @@ def _labels(labels: Sequence[str]) -> tuple[str, ...]:
 class SimulationResult:
     """Time response of a model, in the style of python-control's ``TimeResponseData``.
 
-    Attributes
+    Returned by the models' ``simulate``; the fields are also its attributes.
+
+    Parameters
     ----------
     time : ndarray
         Sample times ``(N,)``.
@@ -438,6 +440,15 @@ class SimulationResult:
     def state(self, label: str) -> FloatArray:
         """Trajectory of the state named ``label`` (e.g. ``"v[0]"``).
 
+        Parameters
+        ----------
+        label : str
+            A name from :attr:`state_labels`.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+
         Examples
         --------
         >>> import numpy as np
@@ -457,6 +468,10 @@ class SimulationResult:
 
     def summary(self) -> str:
         """Text table of the outputs: initial, final, min and max value.
+
+        Returns
+        -------
+        str
 
         Examples
         --------
@@ -481,6 +496,10 @@ class SimulationResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dictionary (lists and floats).
+
+        Returns
+        -------
+        dict
 
         Examples
         --------
@@ -509,6 +528,10 @@ class SimulationResult:
         ----------
         states : bool, default False
             Plot every state instead of only the outputs.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
 
         Examples
         --------

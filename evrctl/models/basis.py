@@ -98,6 +98,20 @@ class ExponentialBasis:
 
         The paper's jumping identification uses ``logspaced(1/120, 0.5, 50, horizon=4)``.
 
+        Parameters
+        ----------
+        t_min, t_max : float
+            Smallest and largest time constant (s), ``0 < t_min < t_max`` (equal when
+            ``n == 1``).
+        n : int
+            Number of elements.
+        horizon : float, optional
+            Truncation time (s); see the class docstring.
+
+        Returns
+        -------
+        ExponentialBasis
+
         Examples
         --------
         >>> ExponentialBasis.logspaced(0.01, 1.0, 3).taus.tolist()
@@ -137,6 +151,10 @@ class ExponentialBasis:
     def scales(self) -> FloatArray:
         """Renormalisation factors ``1 / (1 - exp(-H / tau_k))`` (ones without horizon).
 
+        Returns
+        -------
+        ndarray, shape (n,)
+
         Examples
         --------
         >>> ExponentialBasis([1.0], horizon=1.0).scales().round(6).tolist()
@@ -149,6 +167,15 @@ class ExponentialBasis:
 
     def evaluate(self, t: ArrayLike) -> FloatArray:
         """Values ``f_k(t)``, shape ``(n, len(t))`` (zero for ``t < 0`` and ``t > H``).
+
+        Parameters
+        ----------
+        t : array_like
+            Times (s).
+
+        Returns
+        -------
+        ndarray, shape (n, len(t))
 
         Examples
         --------
@@ -166,6 +193,10 @@ class ExponentialBasis:
     def dc_gains(self) -> FloatArray:
         """Integrals ``∫ f_k dt`` computed from the closed form (all ones).
 
+        Returns
+        -------
+        ndarray, shape (n,)
+
         Examples
         --------
         >>> ExponentialBasis([0.1, 1.0], horizon=0.5).dc_gains().tolist()
@@ -181,6 +212,15 @@ class ExponentialBasis:
         self, *, truncation: Literal["error", "ignore"] = "error"
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``(A, B, C, D)`` of the diagonal realisation; see :meth:`to_ss`.
+
+        Parameters
+        ----------
+        truncation : {"error", "ignore"}, default "error"
+            As in :meth:`to_ss`.
+
+        Returns
+        -------
+        A, B, C, D : ndarray
 
         Examples
         --------
@@ -222,6 +262,10 @@ class ExponentialBasis:
             (a truncated exponential is not finite-dimensional); ``"ignore"`` realises
             ``scale_k exp(-t/tau_k)/tau_k`` for all ``t >= 0``: exact up to the horizon, but
             its DC gain is ``scale_k`` instead of 1.
+
+        Returns
+        -------
+        control.StateSpace
 
         Examples
         --------
@@ -333,6 +377,15 @@ class FIRBasis:
 
         A time counts as ``k dt`` when it is within ``1e-9 dt`` of it.
 
+        Parameters
+        ----------
+        t : array_like
+            Times (s).
+
+        Returns
+        -------
+        ndarray, shape (n, len(t))
+
         Examples
         --------
         >>> FIRBasis(2, dt=0.1).evaluate([0.1]).tolist()
@@ -347,6 +400,10 @@ class FIRBasis:
     def dc_gains(self) -> FloatArray:
         """Weights of the impulses (all ones).
 
+        Returns
+        -------
+        ndarray, shape (n,)
+
         Examples
         --------
         >>> FIRBasis(2, 0.1).dc_gains().tolist()
@@ -356,6 +413,10 @@ class FIRBasis:
 
     def matrices(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``(A, B, C, D)`` of the discrete delay chain; see :meth:`to_ss`.
+
+        Returns
+        -------
+        A, B, C, D : ndarray
 
         Examples
         --------
@@ -379,6 +440,11 @@ class FIRBasis:
 
         States ``d[k]`` (``k = 1 .. n-1``) hold ``u`` delayed by ``k`` samples; output
         ``y[k]`` is ``u[m - k]``. Exact for inputs held constant over each ``dt``.
+
+        Returns
+        -------
+        control.StateSpace
+            Discrete-time, ``dt`` equal to :attr:`dt`.
 
         Examples
         --------

@@ -176,6 +176,15 @@ class ConvolutionModel:
     def output_labels(self, outputs: Outputs = "position") -> list[str]:
         """Output names for ``to_ss(outputs=...)``.
 
+        Parameters
+        ----------
+        outputs : {"position", "acceleration", "all"}, default "position"
+            Output selection, as in :meth:`to_ss`.
+
+        Returns
+        -------
+        list of str
+
         Examples
         --------
         >>> m = ConvolutionModel(ExponentialBasis([1.0]), [1.0])
@@ -201,6 +210,15 @@ class ConvolutionModel:
         is excluded. For a :class:`FIRBasis` the sampled densities of
         :meth:`FIRBasis.evaluate` are used.
 
+        Parameters
+        ----------
+        t : array_like
+            Times (s); the response is zero for ``t < 0``.
+
+        Returns
+        -------
+        ndarray, shape (n_out, n_in, len(t))
+
         Examples
         --------
         >>> m = ConvolutionModel(ExponentialBasis([1.0, 2.0]), [1.0, 2.0])
@@ -213,6 +231,15 @@ class ConvolutionModel:
 
     def impulse_response_siso(self, t: ArrayLike) -> FloatArray:
         """1-D impulse response of a single-input single-output model.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (s).
+
+        Returns
+        -------
+        ndarray, shape (len(t),)
 
         Raises
         ------
@@ -234,6 +261,10 @@ class ConvolutionModel:
 
     def dc_gain(self) -> FloatArray:
         """DC gains ``∫ g_ij dt``, shape ``(n_out, n_in)`` (``coeffs.sum(-1)``).
+
+        Returns
+        -------
+        ndarray, shape (n_out, n_in)
 
         Examples
         --------
@@ -268,6 +299,17 @@ class ConvolutionModel:
         self, *, outputs: Outputs = "position", truncation: Truncation = "error"
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``(A, B, C, D)`` of :meth:`to_ss` (discrete-time for a :class:`FIRBasis`).
+
+        Parameters
+        ----------
+        outputs : {"position", "acceleration", "all"}, default "position"
+        truncation : {"error", "ignore"}, default "error"
+            As in :meth:`to_ss`.
+
+        Returns
+        -------
+        A, B, C, D : ndarray
+            Inputs ``[u[0], ..., u[n_in-1], gravity]``.
 
         Examples
         --------
@@ -336,6 +378,10 @@ class ConvolutionModel:
         truncation : {"error", "ignore"}, default "error"
             How to treat a finite basis horizon (see :meth:`ExponentialBasis.to_ss`).
 
+        Returns
+        -------
+        control.StateSpace
+
         Examples
         --------
         >>> import numpy as np
@@ -381,6 +427,7 @@ class ConvolutionModel:
             Strictly increasing sample times. With a :class:`FIRBasis` they must be
             uniformly spaced with step ``basis.dt``.
         u : array_like, shape (n_in, N), or (N,) for one input
+            Input samples, held between samples according to ``hold``.
         x0 : array_like, optional
             Full initial state (``n_states``), or ``2 n_out`` positions and velocities
             ``[x[0], v[0], ...]`` with the filters at rest; zeros by default.

@@ -116,6 +116,15 @@ class DoubleIntegrator:
     def with_gain(self, b: float) -> DoubleIntegrator:
         """Copy with another gain ``b`` (same number of axes).
 
+        Parameters
+        ----------
+        b : float
+            New gain (finite, non-zero).
+
+        Returns
+        -------
+        DoubleIntegrator
+
         Examples
         --------
         >>> DoubleIntegrator(axes=3).with_gain(0.5)
@@ -126,6 +135,10 @@ class DoubleIntegrator:
     # ------------------------------------------------------------------ matrices
     def matrices(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """State-space matrices ``(A, B, C, D)`` in the state order of :meth:`to_ss`.
+
+        Returns
+        -------
+        A, B, C, D : ndarray
 
         Examples
         --------
@@ -148,6 +161,10 @@ class DoubleIntegrator:
 
         States ``x[i]``, ``v[i]`` (interleaved per axis), inputs ``u[i]``, outputs
         ``x[i]`` (positions); the system is named ``"double_integrator"``.
+
+        Returns
+        -------
+        control.StateSpace
 
         Examples
         --------
@@ -172,6 +189,10 @@ class DoubleIntegrator:
     # ------------------------------------------------------------------ responses
     def dc_gain(self) -> float:
         """Gain from input to acceleration, ``b``.
+
+        Returns
+        -------
+        float
 
         Examples
         --------

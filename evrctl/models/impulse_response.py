@@ -93,6 +93,17 @@ class ImpulseResponse:
     def from_model(cls, model: HasImpulseResponse, t: ArrayLike) -> ImpulseResponse:
         """Sample ``model.impulse_response(t)``.
 
+        Parameters
+        ----------
+        model : object with ``impulse_response(t)``
+            E.g. :class:`LaggedActuator` or :class:`ConvolutionModel`.
+        t : array_like
+            Sample times, starting at 0 and strictly increasing.
+
+        Returns
+        -------
+        ImpulseResponse
+
         Examples
         --------
         >>> import numpy as np
@@ -139,6 +150,10 @@ class ImpulseResponse:
     def dc_gain(self) -> Any:
         """Trapezoid integral ``∫ g dt``: a float (SISO) or an ``(n_out, n_in)`` array.
 
+        Returns
+        -------
+        float or ndarray
+
         Examples
         --------
         >>> ImpulseResponse([0.0, 1.0], [1.0, 1.0]).dc_gain()
@@ -149,6 +164,10 @@ class ImpulseResponse:
 
     def normalized(self) -> ImpulseResponse:
         """Copy divided by the DC gain (unit DC gain; MIMO: each ``g_ij`` by its own).
+
+        Returns
+        -------
+        ImpulseResponse
 
         Raises
         ------
@@ -170,6 +189,10 @@ class ImpulseResponse:
     def summary(self) -> str:
         """Short text description.
 
+        Returns
+        -------
+        str
+
         Examples
         --------
         >>> print(ImpulseResponse([0.0, 1.0], [1.0, 1.0]).summary())
@@ -186,6 +209,10 @@ class ImpulseResponse:
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dictionary.
 
+        Returns
+        -------
+        dict
+
         Examples
         --------
         >>> ImpulseResponse([0.0, 1.0], [1.0, 1.0]).to_dict()["values"]
@@ -200,6 +227,10 @@ class ImpulseResponse:
 
     def plot(self) -> Any:
         """Plot ``g(t)``; return the matplotlib Figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
 
         Examples
         --------

@@ -111,6 +111,15 @@ class LaggedActuator:
 
         Gravity is excluded; the response is zero for ``t < 0``.
 
+        Parameters
+        ----------
+        t : array_like
+            Times (s).
+
+        Returns
+        -------
+        ndarray, same shape as ``t``
+
         Examples
         --------
         >>> LaggedActuator(b=2.0, tau=0.5).impulse_response([-1.0, 0.0, 0.5]).round(6).tolist()
@@ -122,6 +131,15 @@ class LaggedActuator:
 
     def step_response(self, t: ArrayLike) -> FloatArray:
         """Acceleration response to a unit step of ``u``: ``b (1 - exp(-t/tau))``, ``t >= 0``.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (s).
+
+        Returns
+        -------
+        ndarray, same shape as ``t``
 
         Examples
         --------
@@ -135,6 +153,10 @@ class LaggedActuator:
     def dc_gain(self) -> float:
         """DC gain from ``u`` to acceleration, ``b``.
 
+        Returns
+        -------
+        float
+
         Examples
         --------
         >>> LaggedActuator(b=0.2, tau=0.1).dc_gain()
@@ -144,6 +166,11 @@ class LaggedActuator:
 
     def to_convolution(self) -> ConvolutionModel:
         """The same system as a :class:`~evrctl.models.ConvolutionModel`.
+
+        Returns
+        -------
+        ConvolutionModel
+            On ``ExponentialBasis([tau])`` with coefficient ``b`` and gravity ``[g_b]``.
 
         Examples
         --------
@@ -158,6 +185,10 @@ class LaggedActuator:
     # ------------------------------------------------------------------ state space
     def matrices(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``(A, B, C, D)`` with inputs ``[u, gravity]``; see :meth:`to_ss`.
+
+        Returns
+        -------
+        A, B, C, D : ndarray
 
         Examples
         --------
@@ -181,6 +212,10 @@ class LaggedActuator:
         enters as the constant input ``gravity`` with gain ``-g_b`` on ``v'``: feed it
         the value 1 to include the bias ``g_b`` (0 to switch it off). :meth:`simulate`
         does this automatically.
+
+        Returns
+        -------
+        control.StateSpace
 
         Examples
         --------
