@@ -82,18 +82,37 @@ class TestClosedForm:
 
     def test_sinusoid_linear_hold_converges(self, mimo: ConvolutionModel) -> None:
         w = np.array([2 * np.pi, 3.0])
-        errs = []
+        xs = []
         for n in (1001, 2001):
             t = np.linspace(0.0, 2.0, n)
-            res = mimo.simulate(t, np.sin(w[:, None] * t), hold="linear")
-            exact = -GRAVITY[:, None] * t**2 / 2
-            for i in range(2):
-                for j in range(2):
-                    for k, tau in enumerate(TAUS):
-                        exact[i] += COEFFS[i, j, k] * sine_double_integral(t, tau, w[j])
-            errs.append(relerr(res.outputs, exact))
-        assert errs[0] < 1e-6
-        assert 3.5 < errs[0] / errs[1] < 4.5
+            xs.append(mimo.simulate(t, np.sin(w[:, None] * t), hold="linear").outputs)
+        t = np.linspace(0.0, 2.0, 1001)
+        drive = np.zeros((2, t.size))
+        for i in range(2):
+            for j in range(2):
+                for k, tau in enumerate(TAUS):
+                    drive[i] += COEFFS[i, j, k] * sine_double_integral(t, tau, w[j])
+        exact = drive - GRAVITY[:, None] * t**2 / 2
+        scale = np.max(np.abs(drive))  # errors relative to the input-driven part
+        e1 = np.max(np.abs(xs[0] - exact)) / scale
+        e2 = np.max(np.abs(xs[1][:, ::2] - exact)) / scale
+        assert e1 < 2e-5
+        assert 3.9 < e1 / e2 < 4.1
+        richardson = (4 * xs[1][:, ::2] - xs[0]) / 3
+        assert np.max(np.abs(richardson - exact)) / scale < 1e-10
+
+    def test_ramp_linear_hold_exact(self, mimo: ConvolutionModel) -> None:
+        # u_j = s_j t is exact under the linear hold; per element the double integral of
+        # the ramp response is t^3/6 - tau t^2/2 + tau^2 t - tau^3 (1 - e^{-t/tau})
+        rng = np.random.default_rng(4)
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.1, 30))])
+        slopes = np.array([1.0, -2.0])
+        res = mimo.simulate(t, slopes[:, None] * t, hold="linear")
+        ramp = np.stack([t**3 / 6 - tau * t**2 / 2 + tau**2 * t - tau**3 * (1 - np.exp(-t / tau))
+                         for tau in TAUS])  # (n_basis, N)
+        drive = np.einsum("ijk,j,kn->in", COEFFS, slopes, ramp)
+        exact = drive - GRAVITY[:, None] * t**2 / 2
+        assert np.max(np.abs(res.outputs - exact)) / np.max(np.abs(drive)) < 1e-12
 
 
 class TestPythonControl:

@@ -70,15 +70,35 @@ class TestClosedForm:
         assert relerr(res.outputs[0], x1 + x2) < 1e-12
 
     def test_sinusoid_linear_hold_converges(self) -> None:
+        # errors are measured against the input-driven part (gravity and x0 are exact)
         w, p0, v0 = 2 * np.pi, 0.1, 1.0
         model = LaggedActuator(B, TAU, G)
-        errs = []
+        xs = []
         for n in (1001, 2001):
             t = np.linspace(0.0, 2.0, n)
-            res = model.simulate(t, np.sin(w * t), [p0, v0], hold="linear")
-            errs.append(relerr(res.outputs[0], sine_input_closed_form(t, B, TAU, G, w, p0, v0)))
-        assert errs[0] < 1e-7
-        assert 3.5 < errs[0] / errs[1] < 4.5
+            xs.append(model.simulate(t, np.sin(w * t), [p0, v0], hold="linear").outputs[0])
+        t = np.linspace(0.0, 2.0, 1001)
+        exact = sine_input_closed_form(t, B, TAU, G, w, p0, v0)
+        drive = np.max(np.abs(exact - (p0 + v0 * t - G * t**2 / 2)))
+        e1 = np.max(np.abs(xs[0] - exact)) / drive
+        e2 = np.max(np.abs(xs[1][::2] - exact)) / drive
+        assert e1 < 2e-5  # linear interpolation of sin: ~ (w h)^2 / 12
+        assert 3.9 < e1 / e2 < 4.1  # second order
+        richardson = (4 * xs[1][::2] - xs[0]) / 3
+        assert np.max(np.abs(richardson - exact)) / drive < 1e-10
+
+    def test_ramp_linear_hold_exact(self) -> None:
+        # u = t is represented exactly by the linear hold, on any grid:
+        #   a = t - tau (1 - e^{-t/tau})
+        #   x = b (t^3/6 - tau t^2/2 + tau^2 t - tau^3 (1 - e^{-t/tau}))
+        rng = np.random.default_rng(2)
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.1, 40))])
+        res = LaggedActuator(2.0, 0.3).simulate(t, t, hold="linear")
+        tau = 0.3
+        e = 1 - np.exp(-t / tau)
+        x = 2.0 * (t**3 / 6 - tau * t**2 / 2 + tau**2 * t - tau**3 * e)
+        assert relerr(res.outputs[0], x) < 1e-12
+        assert relerr(res.state("a"), t - tau * e) < 1e-12
 
     def test_sinusoid_zoh_with_fine_grid(self) -> None:
         # ZOH of a sinusoid lags it by half a step: first-order convergence
