@@ -498,16 +498,27 @@ class PinholeCamera:
         color: tuple[int, int, int],
         *,
         background: tuple[int, int, int] = DEFAULT_BACKGROUND,
-        window: int = 2 * EDGE_HALFWIDTH + 1,
+        extent_px: float = math.inf,
+        half: int = EDGE_HALFWIDTH,
     ) -> float:
         """Standard deviation (px) of a sub-pixel edge measured by area coverage.
 
         The estimator of :mod:`evrctl.hardware.vision` sums the colour coverage
-        ``c = (p - B)·(T - B) / |T - B|²`` over ``window`` pixels across the edge and
-        averages ``n_lines`` rows (columns). White noise of ``noise_std`` levels plus
-        the uniform 8-bit rounding error (variance 1/12) per channel gives
+        ``c = (p - B)·(T - B) / |T - B|²`` over ``w = 2 half + 1`` pixels across the edge
+        and averages ``n_lines`` rows (columns). White noise of ``noise_std`` levels
+        plus the uniform 8-bit rounding error (variance 1/12) per channel gives a
+        coverage noise ``s_c = sqrt(noise_std² + 1/12) / |T - B|`` per pixel and line,
+        so for a wide blob, with the background colour averaged over 8 pixels per line,
 
-            std = sqrt((noise_std² + 1/12) · window / n_lines) / |T - B|.
+            var = s_c² (w + (half + 1/2)² / 8) / n_lines.
+
+        A blob narrower than ``4 half + 1`` px has no interior: vision takes the target
+        colour from its single most target-like pixel, whose noise scales every
+        coverage (``half + 1/2`` covered pixels in the edge window, or half the width
+        when the two edge windows merge): ``var += s_c² k² / n_lines``. When the windows
+        merge (``extent_px < 2 half + 2``) the width comes from the total coverage over
+        ``N = extent_px + w`` pixels and the centre from its centroid:
+        ``var = s_c² (N / 4 + N³ / (12 extent²)) / n_lines`` (+ the colour term).
 
         Parameters
         ----------
@@ -515,8 +526,10 @@ class PinholeCamera:
             Number of image rows (for a vertical edge) averaged by vision.
         color, background : tuple of int
             BGR colours of the target and the background.
-        window : int
-            Pixels summed across the edge.
+        extent_px : float
+            Size of the blob across the edge (px); ``inf`` for a wide blob.
+        half : int
+            Half-width of vision's edge window (px).
 
         Returns
         -------
@@ -526,15 +539,25 @@ class PinholeCamera:
         --------
         >>> cam = PinholeCamera(64, 48, fov=90.0, noise_std=2.0)
         >>> round(cam.edge_error_std(16, (40, 40, 200)), 4)
-        0.0093
+        0.0103
         """
         contrast = float(
             np.linalg.norm(np.asarray(color, dtype=np.float64) - np.asarray(background))
         )
         if contrast <= 0:
             return math.inf
-        var = (self.noise_std**2 + 1.0 / 12.0) * window / max(float(n_lines), 1.0)
-        return math.sqrt(var) / contrast
+        s2 = (self.noise_std**2 + 1.0 / 12.0) / contrast**2 / max(float(n_lines), 1.0)
+        w = 2 * half + 1
+        e = max(float(extent_px), 1.0)
+        if e >= 2 * half + 2:
+            # window noise + the background colour estimate (2 x 4 samples per line)
+            var = s2 * (w + (half + 0.5) ** 2 / 8)
+            if e < 4 * half + 1:
+                var += s2 * (half + 0.5) ** 2
+        else:
+            n = e + w
+            var = s2 * (n / 4 + n**3 / (12 * e**2) + (e / 2) ** 2)
+        return math.sqrt(var)
 
     @staticmethod
     def profile_lines(extent_px: float) -> int:
@@ -586,8 +609,8 @@ class PinholeCamera:
                 continue
             rows = self.profile_lines(bo - to)
             cols = self.profile_lines(ri - le)
-            sx = self.edge_error_std(rows, r.color, background=background)
-            sy = self.edge_error_std(cols, r.color, background=background)
+            sx = self.edge_error_std(rows, r.color, background=background, extent_px=ri - le)
+            sy = self.edge_error_std(cols, r.color, background=background, extent_px=bo - to)
             noise = self._rng.standard_normal(4) * np.array([sx, sx, sy, sy])
             out[i] = np.array([le, ri, to, bo]) + noise
         return out

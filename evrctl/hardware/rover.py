@@ -218,7 +218,8 @@ class Rover:
     frame's exposure), ``lateral`` (target / gap centre to the camera's right, m),
     ``body_extent`` (m), ``target_width`` (target width or opening width, m), ``b``,
     ``position`` and ``velocity`` (body, ``[forward, lateral]``, m and m/s from the
-    start), ``speed_command`` (``w``), ``u_commanded``, ``contact``, ``collided``,
+    start), ``speed_command`` (``w``), ``speed_clipped`` (``w`` hit ``max_speed`` this
+    step: the motion is no longer linear in ``u``), ``u_commanded``, ``contact``, ``collided``,
     ``passed``, ``fits`` (opening wider than the body).
 
     Examples
@@ -367,6 +368,7 @@ class Rover:
         self._contact = False
         self._collided = False
         self._passed = False
+        self._clipped = False
         self._pending: list[tuple[float, float, dict[str, Any]]] = []
         if self.render == "image":
             from evrctl.hardware.vision import TargetTracker
@@ -407,9 +409,11 @@ class Rover:
         dt = self.dt
         # acceleration emulation (runs at issue time; its output is applied after latency)
         w = [0.0, 0.0]
+        self._clipped = False
         for i in range(2):
             wi = self._w[i] + dt * (self.b * uk[i] - self.leak * self._w[i])
             w[i] = min(max(wi, -self.max_speed), self.max_speed)
+            self._clipped = self._clipped or w[i] != wi
         self._w = w
         self._w_hist.append((w[0], w[1]))
         self._u_hist.append(uk)
@@ -603,6 +607,7 @@ class Rover:
             "position": (self._x[0], self._x[1]),
             "velocity": (self._v[0], self._v[1]),
             "speed_command": (self._w[0], self._w[1]),
+            "speed_clipped": self._clipped,
             "u_commanded": u_cmd,
             "contact": self._contact,
             "collided": self._collided,

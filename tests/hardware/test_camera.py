@@ -104,12 +104,14 @@ def test_frame_schedule_and_drops() -> None:
     assert drops == pytest.approx(0.2, abs=0.03)
 
 
-def _width_errors(cam: PinholeCamera, projected: bool, n: int) -> np.ndarray:
+def _width_errors(
+    cam: PinholeCamera, projected: bool, n: int, z: float, w: float
+) -> np.ndarray:
     rng = np.random.default_rng(11)
     errs = []
     for s in range(n):
         cam.reset(seed=s)
-        r = Rectangle(rng.uniform(-0.2, 0.2), 0.0, rng.uniform(1.0, 3.0), 0.15, 0.2, RED)
+        r = Rectangle(rng.uniform(-0.2, 0.2), 0.0, z, w, 0.2, RED)
         le, ri, _, _ = cam.rectangle_bounds(r)
         if projected:
             e = cam.project_edges([r])[0]
@@ -121,14 +123,16 @@ def _width_errors(cam: PinholeCamera, projected: bool, n: int) -> np.ndarray:
     return np.asarray(errs)
 
 
-def test_projected_edges_match_image_path_statistics() -> None:
+@pytest.mark.parametrize(("z", "w"), [(0.5, 0.15), (1.5, 0.0375), (3.5, 0.15), (3.5, 0.0375)])
+def test_projected_edges_match_image_path_statistics(z: float, w: float) -> None:
+    """The projected error model has the image path's statistics (paper's range)."""
     cam = PinholeCamera(1536, 864, fov=120.0, noise_std=6.0, seed=0)
-    e_img = _width_errors(cam, False, 60)
-    e_prj = _width_errors(cam, True, 60)
-    s_img, s_prj = float(np.std(e_img)), float(np.std(e_prj))
-    # same error statistics: zero mean, std within a factor 1.6
-    assert abs(np.mean(e_img)) < 0.02 and abs(np.mean(e_prj)) < 0.02
-    assert 1 / 1.6 < s_prj / s_img < 1.6
+    e_img = _width_errors(cam, False, 50, z, w)
+    e_prj = _width_errors(cam, True, 50, z, w)
+    s_img = float(np.sqrt(np.mean(e_img**2)))
+    s_prj = float(np.sqrt(np.mean(e_prj**2)))
+    assert abs(np.mean(e_img)) < 0.3 * s_img and abs(np.mean(e_prj)) < 0.3 * s_prj
+    assert 0.6 < s_prj / s_img < 1.6
     # and both modes agree on the edges within 0.5 px
     assert np.max(np.abs(e_img)) < 0.5 and np.max(np.abs(e_prj)) < 0.5
 

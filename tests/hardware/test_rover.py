@@ -251,3 +251,31 @@ def test_camera_latency_delays_frames() -> None:
         if obs.has_frame:
             assert obs.frame_time is not None
             assert obs.t - 0.02 < obs.frame_time + 0.05 <= obs.t + 1e-9
+
+
+def test_speed_limit_is_flagged() -> None:
+    rover = Rover(distance=500.0, max_speed=0.5, seed=0)
+    rover.reset(seed=0)
+    for _ in range(100):
+        obs = rover.step([2.0, 0.0])
+    assert obs.truth["speed_clipped"] and obs.truth["speed_command"][0] == 0.5
+    assert obs.truth["velocity"][0] == pytest.approx(0.5, rel=1e-3)
+
+
+def test_opening_image_mode_matches_projected() -> None:
+    phis = {}
+    for render in ("projected", "image"):
+        rover = Rover(target="opening", opening_width=0.25, distance=1.5, lateral_offset=0.05,
+                      render=render, seed=2)  # type: ignore[arg-type]
+        rover.reset(seed=2)
+        out = []
+        for _ in range(30):
+            obs = rover.step([0.4, 0.0])
+            if obs.has_frame:
+                assert obs.phi is not None
+                out.append(obs.phi / (obs.truth["frame_Z"] / 0.25))
+                assert obs.features["center"] == pytest.approx(
+                    obs.truth["lateral"] / obs.truth["frame_Z"], abs=2e-3)
+        phis[render] = out
+    assert np.allclose(phis["image"], 1.0, atol=2e-3)
+    assert np.allclose(phis["projected"], 1.0, atol=2e-3)
