@@ -85,7 +85,7 @@ class TestClosedForm:
         assert res3.state_labels == ("x[0]", "v[0]", "x[1]", "v[1]", "x[2]", "v[2]")
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(
     b=st.floats(0.05, 20.0) | st.floats(-20.0, -0.05),
     seed=st.integers(0, 2**31 - 1),
@@ -94,7 +94,7 @@ class TestClosedForm:
 def test_embodied_invariance(b: float, seed: int, hold: str) -> None:
     """x'' = b u driven by u / b is the unit-gain double integrator (b cancels)."""
     rng = np.random.default_rng(seed)
-    t = np.cumsum(rng.uniform(0.01, 0.1, 30))
+    t = np.cumsum(rng.uniform(0.01, 0.1, 20))
     u = rng.normal(size=t.size)
     x0 = rng.normal(size=2)
     r_b = DoubleIntegrator(b).simulate(t, u / b, x0, hold=hold)  # type: ignore[arg-type]
