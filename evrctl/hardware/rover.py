@@ -25,6 +25,15 @@ right-end samples act as an extra ``-dt/2`` of delay, so ``s = t - latency + dt/
     x(s) = (b u / leak) [s - tau (1 - e^{-s/tau})
            - ((1 - e^{-leak s}) / leak - tau (1 - e^{-s/tau})) / (1 - leak tau)].
 
+Timing convention: ``w_k`` (which already contains ``u_k``) is the chassis set-point
+over ``[t_k + latency, t_{k+1} + latency)``, so with ``leak = tau = 0`` each command acts
+as a velocity step, i.e. an acceleration impulse ``b u_k dt`` at ``t_k + latency``:
+``x(t) = sum_k b u_k dt (t - t_k - latency)_+``. Integrating a zero-order-held ``u``
+instead shifts the model by ``dt/2`` (about 1 % on ``b/d`` at the paper's 1/3 Hz
+excitation). With the paper's leak (10 s) and velocity loop a pure double-integrator
+fit of ``Phi_W`` reads ``b/d`` about 8 % low: that is the physics of the emulation,
+not a simulator artefact.
+
 A general command sequence gives the superposition of these step responses,
 ``x(t) = sum_k (u_k - u_{k-1}) x_step(t - k dt)`` (the plant is linear until the speed
 limit or a contact); the tests check the simulator against it within 1 %.

@@ -279,3 +279,31 @@ def test_opening_image_mode_matches_projected() -> None:
         phis[render] = out
     assert np.allclose(phis["image"], 1.0, atol=2e-3)
     assert np.allclose(phis["projected"], 1.0, atol=2e-3)
+
+
+@pytest.mark.parametrize(("b", "distance"), [(0.5, 1.5), (2.0, 3.5)])
+def test_ideal_plant_is_an_exact_double_integrator_in_phi(b: float, distance: float) -> None:
+    """leak = tau = latency = 0: each period's set-point step is an acceleration impulse
+    b u_k dt at t_k, so Phi_W = Z/w is linear in x0, v0 and sum_k u_k dt (t - t_k)_+ and
+    the unbiased fit (eq. embodieddoubleintestunbiased) returns b/d = -b/w."""
+    amp, omega = 0.25 * (2 * math.pi / 3) ** 2, 2 * math.pi / 3
+    rover = Rover(b=b, distance=distance, leak=0.0, tau=0.0, latency=0.0, seed=1)
+    rover.reset(seed=1)
+    t_f, phi, u = [], [], []
+    for k in range(500):
+        obs = rover.step([amp * math.cos(omega * k * DT), 0.0])
+        u.append(obs.u_applied[0])
+        if obs.phi is not None:
+            t_f.append(obs.frame_time)
+            phi.append(obs.phi)
+    t, p, ua = np.array(t_f), np.array(phi), np.array(u)
+    tk = np.arange(len(ua)) * DT
+    m = (t >= 7.0) & (t <= 10.0)
+    tm, t0 = t[m], t[m][0]
+    ramp = np.maximum(tm[:, None] - tk[None, :], 0.0)
+    x = (ua * DT * ramp).sum(axis=1)
+    x0 = (ua * DT * np.maximum(t0 - tk, 0.0)).sum()
+    v0 = (ua * DT * (tk < t0)).sum()
+    A = np.column_stack([np.ones(m.sum()), tm - t0, x - x0 - v0 * (tm - t0)])
+    coef = np.linalg.lstsq(A, p[m], rcond=None)[0]
+    assert -b / coef[2] == pytest.approx(0.15, rel=0.01)
