@@ -16,13 +16,15 @@ World (x toward the gap, z up, metres)
       harmless); there is a real gap for larger distances.
 
 Robot
-    * Body: a 10 kg box (0.16 x 0.4 x 0.04 m); the camera sits at its centre (its
-      geoms are in geom group 3, hidden from the camera) and looks along +x.
+    * Body: a 10 kg box (0.16 x 0.4 x 0.2 m) carrying the camera at the middle of its
+      bottom face (the body's reference point: ``body_position`` is the camera's), looking
+      along +x. The robot's geoms are in geom group 3, hidden from the camera.
     * Two legs at ``y = +-0.15``: a slide joint along the body's -z axis with 0.5 m of
-      travel (0 = retracted, the bottom of the stroke), a 0.001 kg capsule, an ankle
-      hinge (0 to 20 degrees, positive tilts the body toward the gap) and a 0.1 kg foot
-      plate (0.3 x 0.08 x 0.02 m, 0.2 m of it ahead of the ankle so the tilted body stays
-      over its feet).
+      travel (0 = retracted, the bottom of the stroke, where the robot starts), a
+      0.001 kg capsule, an ankle hinge 4.5 cm below the camera (0 to 20 degrees,
+      positive tilts the body toward the gap) and a 0.1 kg foot plate
+      (0.3 x 0.08 x 0.02 m) centred on the ankle, so that every mass lies on the leg
+      axis and the launch does not spin the body.
     * Leg actuators: ``general`` actuators with first-order activation
       (``dyntype="filterexact"``: ``tau * act' = ctrl - act``, integrated exactly over
       each 1 ms step) and unit area, so each leg's force is ``gain * act`` along the leg.
@@ -31,19 +33,30 @@ Robot
     * Ankle servos: position servos (kp 100 N m/rad, kv 5 N m s/rad). Their set-point is
       itself filtered with a 0.1 s time constant (``tilt_time_constant``), as a hobby
       servo slews, so that a step of :meth:`MujocoJumper.set_tilt` does not flip the
-      light feet; allow about 0.4 s after ``set_tilt(20 deg)`` before pushing. Gravity
-      pushes the tilted body against the 20 degree joint stop, which fixes the launch
-      angle precisely.
+      light feet; allow about 0.6 s (1 s at lunar gravity) after ``set_tilt(20 deg)``
+      before pushing. Gravity holds the tilted body against the 20 degree joint stop,
+      which fixes the launch angle (20.0 to 20.1 degrees).
     * The robot does not collide with itself; the feet have friction 1.5 (well above
       ``tan 20 deg``), so they do not slide during a tilted push.
+    * Switching the legs off (:meth:`MujocoJumper.set_legs_enabled`) removes the
+      actuator force at once and engages a small passive damping in the slide joints
+      (5 N s/m, a cushioned cylinder), so that the legs do not bounce back from the end
+      of the stroke in flight and the robot lands with its legs extended, as it took
+      off. While the legs are on there is no damping.
 
 Physics: timestep 1 ms, ``implicitfast`` integrator, stiff contacts and joint limits
 (``solref = 0.004``). While both feet are on the ground and the legs are between their
 stops, the body's vertical acceleration is exactly ``(F_left + F_right) / m_body - g``
-(the legs and feet do not enter: they are below the actuators). When a leg reaches the
-end of its stroke in a jump, the body drags the legs and feet (0.202 kg) with it, so the
-launch speed drops by the factor ``m_body / (m_body + m_legs) = 0.980`` (the paper
-neglects this mass).
+(the legs and feet do not enter: they are below the actuators). When the legs reach
+the end of their stroke in a jump, the body drags them (0.202 kg) along, so the launch
+speed drops by about ``m_legs / (m_body + m_legs) = 2 %`` (about 4 % of range): the
+paper neglects this mass; it can be measured with a vertical test hop.
+
+Geometry a jump planner should know (in metres; the task must work it out in embodied
+units): tilting moves the camera forward by 1.6 cm (its height above the ankle times
+``sin 20 deg``); a push of length ``s`` along the tilted axis moves it forward by
+``s sin 20 deg``; the body lands (first foot contact) at the height it had when the
+legs reached the end of the stroke.
 
 Sensing: frames every ``1 / fps`` (frame ``k`` is captured at the end of the first step
 whose end time is ``>= k / fps``; ``frame_time`` is that time). ``phi = (row - cy) / fy``
@@ -97,12 +110,12 @@ __all__ = ["Flight", "MujocoJumper"]
 # ----------------------------------------------------------------------- geometry
 _PLATFORM_HALF = (1.0, 1.0, 2.0)  # 2 m x 2 m x 4 m boxes
 _TOP = 2.0 * _PLATFORM_HALF[2]  # platform top height
-_BODY_HALF = (0.08, 0.2, 0.02)
+_BODY_HALF = (0.08, 0.2, 0.1)  # the camera sits at the middle of its bottom face
 _LEG_Y = 0.15
-_H0 = 0.06  # ankle below the camera with the legs retracted
+_H0 = 0.045  # ankle below the camera with the legs retracted
 _STROKE = 0.5
 _FOOT_HALF = (0.15, 0.04, 0.01)
-_FOOT_X = 0.05  # foot plate centre ahead of the ankle (toe 0.2 m ahead)
+_FOOT_X = 0.0  # foot plate centred on the ankle (its mass on the leg axis)
 _TOE = _FOOT_X + _FOOT_HALF[0]
 _EDGE_MARGIN = 0.01
 _START_EDGE = _TOE + _EDGE_MARGIN  # camera starts at x = 0
@@ -110,6 +123,11 @@ _MAX_TILT = math.radians(20.0)
 _LINE_HALF_DEPTH = 0.001
 _SETTLE_TIME = 1.0
 _MIN_FLIGHT = 0.05
+_LIMIT_SOLREF = "0.004 1"
+_CONTACT_SOLREF = "0.004 1"
+_ANKLE_SOLREF = "0.003 1"
+_ANKLE_SOLIMP = "0.99 0.999 0.001"
+_SLIDE_DAMPING = 5.0  # N s/m, only while the legs are switched off
 _SURFACES = ("landing platform", "landing platform side", "start platform",
              "start platform side", "ground")
 
@@ -136,25 +154,27 @@ def _positive(name: str, value: Any) -> float:
 
 def _mjcf(*, gravity: float, tau: float, gain: float, leg_mass: float, foot_mass: float,
           body_mass: float, distance: float, resolution: int, fovy: float,
-          offscreen: int, tilt_tc: float, line_z: float, line_thickness: float) -> str:
+          offscreen: int, tilt_tc: float, line_z: float, line_thickness: float,
+          limit_solref: str = "0.004 1") -> str:
     """The jumper's MJCF (our own model, from the paper's description)."""
     bx, by, bz = _BODY_HALF
     fx, fy, fz = _FOOT_HALF
     px, py, pz = _PLATFORM_HALF
-    z_body = _TOP + 2 * fz + _H0
+    z_body = _TOP + fz + _H0
     robot = 'contype="2" conaffinity="1" group="3"'
     legs = ""
     for side, y in (("l", _LEG_Y), ("r", -_LEG_Y)):
         legs += f"""
       <body name="leg_{side}" pos="0 {y} {-_H0}">
         <joint name="slide_{side}" type="slide" axis="0 0 -1" range="0 {_STROKE}"/>
-        <geom name="capsule_{side}" type="capsule" fromto="0 0 0 0 0 {_H0 - bz}" size="0.01"
+        <geom name="capsule_{side}" type="capsule" fromto="0 0 0 0 0 {_H0}" size="0.01"
               mass="{leg_mass}" {robot}/>
         <body name="foot_{side}">
-          <joint name="ankle_{side}" type="hinge" axis="0 -1 0" range="0 {_MAX_TILT}"/>
-          <geom name="foot_{side}" type="box" pos="{_FOOT_X} 0 {-fz}" size="{fx} {fy} {fz}"
+          <joint name="ankle_{side}" type="hinge" axis="0 -1 0" range="0 {_MAX_TILT}"
+                 solreflimit="{_ANKLE_SOLREF}" solimplimit="{_ANKLE_SOLIMP}"/>
+          <geom name="foot_{side}" type="box" pos="{_FOOT_X} 0 0" size="{fx} {fy} {fz}"
                 mass="{foot_mass}" {robot}/>
-          <site name="sole_{side}" type="box" pos="{_FOOT_X} 0 {-fz}"
+          <site name="sole_{side}" type="box" pos="{_FOOT_X} 0 0"
                 size="{fx + 0.002} {fy + 0.002} {fz + 0.002}" group="4"/>
         </body>
       </body>"""
@@ -175,8 +195,8 @@ def _mjcf(*, gravity: float, tau: float, gain: float, leg_mass: float, foot_mass
     <material name="floor" rgba="0.3 0.35 0.3 1" specular="0" shininess="0"/>
   </asset>
   <default>
-    <geom solref="0.004 1" friction="1.5 0.005 0.0001" contype="1" conaffinity="1"/>
-    <joint limited="true" solreflimit="0.004 1" damping="0" armature="0"/>
+    <geom solref="{_CONTACT_SOLREF}" friction="1.5 0.005 0.0001" contype="1" conaffinity="1"/>
+    <joint limited="true" solreflimit="{limit_solref}" damping="0" armature="0"/>
   </default>
   <worldbody>
     <geom name="floor" type="plane" size="60 60 0.1" material="floor"/>
@@ -189,7 +209,8 @@ def _mjcf(*, gravity: float, tau: float, gain: float, leg_mass: float, foot_mass
           contype="0" conaffinity="0"/>
     <body name="body" pos="0 0 {z_body}">
       <freejoint name="root"/>
-      <geom name="body" type="box" size="{bx} {by} {bz}" mass="{body_mass}" {robot}/>
+      <geom name="body" type="box" pos="0 0 {bz}" size="{bx} {by} {bz}" mass="{body_mass}"
+            {robot}/>
       <camera name="eye" pos="0 0 0" xyaxes="0 -1 0 0 0 1" fovy="{fovy}"
               resolution="{resolution} {resolution}"/>{legs}
     </body>
@@ -545,12 +566,13 @@ class MujocoJumper:
 
         mj = _mujoco()
         self._mj = mj
-        z_stand = _TOP + 2 * _FOOT_HALF[2] + _H0
+        z_stand = _TOP + _FOOT_HALF[2] + _H0
         xml = _mjcf(gravity=self._gravity, tau=self._tau, gain=self._gain,
                     leg_mass=self._leg_mass, foot_mass=self._foot_mass,
                     body_mass=self._body_mass, distance=self._distance,
                     resolution=h, fovy=fovy_v, offscreen=int(offscreen_size),
-                    tilt_tc=tilt_tc, line_z=z_stand, line_thickness=thick)
+                    tilt_tc=tilt_tc, line_z=z_stand, line_thickness=thick,
+                    limit_solref=_LIMIT_SOLREF)
         self._model = mj.MjModel.from_xml_string(xml)
         self._data = mj.MjData(self._model)
         self._mj_step = mj.mj_step
@@ -560,6 +582,8 @@ class MujocoJumper:
         self._geom_floor, self._geom_start = gid["floor"], gid["start"]
         self._geom_landing, self._geom_line = gid["landing"], gid["line"]
         self._body_id = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, "body")
+        self._slide_dofs = [int(m.jnt_dofadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, n)])
+                            for n in ("slide_l", "slide_r")]
 
         # settle on the start platform with the legs retracted, then place the line at
         # the settled camera height, exactly `distance` ahead of the camera
@@ -639,6 +663,8 @@ class MujocoJumper:
         self._next_frame = 0  # index k of the next frame
         self._next_frame_step = 0
         self._legs_enabled = True
+        for i in self._slide_dofs:
+            m.dof_damping[i] = 0.0
         self._airborne = d.ncon == 0
         self._takeoff: tuple[float, tuple[float, float, float], tuple[float, float, float],
                              str] | None = None
@@ -996,6 +1022,9 @@ class MujocoJumper:
         """
         self._check_open()
         self._legs_enabled = bool(enabled)
+        damping = 0.0 if enabled else _SLIDE_DAMPING
+        for i in self._slide_dofs:
+            self._model.dof_damping[i] = damping
         if not enabled:
             d = self._data
             d.ctrl[0] = d.ctrl[1] = 0.0
