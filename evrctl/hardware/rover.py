@@ -576,7 +576,8 @@ class Rover:
             out["phi"] = cam.fx / width
             out["features"] = {"left": left, "right": right,
                                "center": ((left + right) / 2 - cam.cx) / cam.fx,
-                               "width_px": width}
+                               "width_px": width,
+                               "row": float(edges[0, 2] + edges[0, 3]) / 2}
         else:
             a_r, b_l = float(edges[0, 1]), float(edges[1, 0])
             if edges[0, 1] < 0.5 or edges[1, 0] > W - 0.5:
@@ -589,7 +590,8 @@ class Rover:
             out["phi"] = cam.fx / gap
             out["features"] = {"left": a_r, "right": b_l,
                                "center": ((a_r + b_l) / 2 - cam.cx) / cam.fx,
-                               "gap_px": gap}
+                               "gap_px": gap,
+                               "row": float(edges[0, 2] + edges[0, 3]) / 2}
         return out
 
     def _observation(

@@ -200,6 +200,7 @@ def test_image_and_projected_modes_agree() -> None:
         out[render] = feats
     assert len(out["image"]) == len(out["projected"])
     for fi, fp in zip(out["image"], out["projected"], strict=True):
+        assert set(fi) == set(fp)
         assert abs(fi["left"] - fp["left"]) < 0.5
         assert abs(fi["right"] - fp["right"]) < 0.5
 
