@@ -1,0 +1,247 @@
+"""Kalman filtering in embodied units.
+
+Once ``d/b`` is known (eq. (embodieddoubleintestunbiased)), vision gives the embodied
+position directly, ``x/b = Phi d/b``, and the dynamics in that unit are the double
+integrator with gain **exactly one**, ``(x/b)'' = u``: the command is known in the
+state's own unit, so a Kalman filter on ``[x/b, v/b]`` needs no calibration at all.
+
+Model (sample time ``dt``, ``u`` held over each step)::
+
+    x_k+1 = F x_k + B u_k + w_k,   F = [[1, dt], [0, 1]],  B = [dt^2/2, dt]'
+    z_k   = H x_k + v_k,           z = Phi (d/b),          H = [1, 0]
+
+``w`` is white acceleration noise of spectral density ``q`` (``process_noise``; the
+exact discretisation ``Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]``): it absorbs forces the
+model does not know (friction, the leaky velocity emulation, an error in ``b/d``).
+
+Measurement noise, documented choice: the visual measurement ``Phi`` is a ratio of pixel
+coordinates, quantised to whole pixels. Rounding to the nearest pixel is uniform on
+``[-1/2, 1/2]`` px, a standard deviation of ``1/sqrt(12)`` px, i.e. ``1/(sqrt(12) f)``
+in normalised image units for a focal length ``f`` in pixels. For ``Phi`` linear in one
+pixel coordinate (the jumper's line row) ``sigma_Phi = pixel_std / f``; pass
+``phi_std`` directly for other representations (for ``Phi = 1/w`` of a target of
+normalised width ``w`` measured between two rounded edges,
+``sigma_Phi = Phi^2 sqrt(2) pixel_std / f``). The variance of ``z = Phi (d/b)`` then
+adds the uncertainty of the estimate's ``d/b`` (``.std.d_over_b``) at the typical
+``|Phi|``: ``R = (d/b)^2 sigma_Phi^2 + Phi^2 sigma_(d/b)^2``. The second term is a
+scale error, constant in time, so the filter treats it conservatively as noise; use
+:func:`embodied_measurement` to recompute ``z`` and ``R`` at every frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from evrctl.exceptions import ArgumentError, ArgumentTypeError
+
+__all__ = [
+    "QUANTISATION_STD_PX",
+    "embodied_kalman_filter",
+    "embodied_measurement",
+    "white_acceleration_covariance",
+]
+
+#: Standard deviation of rounding to the nearest pixel, ``1/sqrt(12)`` px.
+QUANTISATION_STD_PX = 1.0 / math.sqrt(12.0)
+
+
+def _field(obj: Any, name: str) -> float:
+    try:
+        value = float(getattr(obj, name))
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ArgumentTypeError(
+            "estimate",
+            f"estimate must have a float attribute {name!r} (an embodied double-integrator "
+            f"estimate: d_over_b, x0_over_b, v0_over_b and .std), got {type(obj).__name__}",
+        ) from exc
+    if not math.isfinite(value):
+        raise ArgumentError("estimate", None, f"estimate.{name} is not finite ({value})")
+    return value
+
+
+def _std(estimate: Any, name: str) -> float:
+    std = getattr(estimate, "std", None)
+    if std is None:
+        return 0.0
+    try:
+        value = float(getattr(std, name))
+    except (AttributeError, TypeError, ValueError):
+        return 0.0
+    return abs(value) if math.isfinite(value) else 0.0
+
+
+def _phi_std(phi_std: float | None, focal_length: float | None, pixel_std: float) -> float:
+    if phi_std is not None:
+        s = float(phi_std)
+        if not (math.isfinite(s) and s >= 0.0):
+            raise ArgumentError("phi_std", None, f"phi_std must be >= 0, got {phi_std}")
+        return s
+    if focal_length is None:
+        raise ArgumentError(
+            "phi_std",
+            None,
+            "give phi_std (standard deviation of Phi) or focal_length (pixels) for the "
+            "quantisation noise pixel_std / focal_length",
+        )
+    f = float(focal_length)
+    if not (math.isfinite(f) and f > 0.0):
+        raise ArgumentError("focal_length", None, f"focal_length must be > 0, got {focal_length}")
+    p = float(pixel_std)
+    if not (math.isfinite(p) and p >= 0.0):
+        raise ArgumentError("pixel_std", None, f"pixel_std must be >= 0, got {pixel_std}")
+    return p / f
+
+
+def white_acceleration_covariance(q: float, dt: float) -> Any:
+    """Exact discrete covariance of white acceleration noise of density ``q`` over ``dt``.
+
+    Examples
+    --------
+    >>> white_acceleration_covariance(3.0, 1.0).tolist()
+    [[1.0, 1.5], [1.5, 3.0]]
+    """
+    return q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+
+
+def embodied_measurement(
+    phi: float,
+    estimate: Any,
+    *,
+    phi_std: float | None = None,
+    focal_length: float | None = None,
+    pixel_std: float = QUANTISATION_STD_PX,
+) -> tuple[float, Any]:
+    """Embodied position measurement ``z = Phi d/b`` and its variance ``R`` (1x1).
+
+    Parameters
+    ----------
+    phi : float
+        Visual measurement ``Phi`` of one frame.
+    estimate : embodied double-integrator estimate
+        Provides ``d_over_b`` and ``std.d_over_b``.
+    phi_std, focal_length, pixel_std
+        Noise of ``Phi``, see the module docstring.
+
+    Returns
+    -------
+    z : float
+    R : ndarray, shape (1, 1)
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> est = NS(d_over_b=2.0, std=NS(d_over_b=0.0))
+    >>> z, R = embodied_measurement(0.5, est, phi_std=0.01)
+    >>> z, R.round(8).tolist()
+    (1.0, [[0.0004]])
+    """
+    ratio = _field(estimate, "d_over_b")
+    s_phi = _phi_std(phi_std, focal_length, pixel_std)
+    s_ratio = _std(estimate, "d_over_b")
+    p = float(phi)
+    R = np.array([[ratio * ratio * s_phi * s_phi + p * p * s_ratio * s_ratio]])
+    return p * ratio, R
+
+
+def embodied_kalman_filter(
+    estimate: Any,
+    dt: float,
+    *,
+    process_noise: float = 1e-3,
+    phi_std: float | None = None,
+    focal_length: float | None = None,
+    pixel_std: float = QUANTISATION_STD_PX,
+    phi_typical: float | None = None,
+    x0: Any = None,
+    P0: Any = None,
+) -> Any:
+    """A filterpy Kalman filter for the embodied state ``[x/b, v/b]``.
+
+    Predict with the embodied command (``kf.predict(u=u)``; the dynamics are the
+    ``b = 1`` double integrator, exact for ``u`` held over ``dt``), update with
+    ``kf.update(phi * estimate.d_over_b)`` (or with ``z, R = embodied_measurement(...)``;
+    ``kf.update(z, R=R)``).
+
+    Parameters
+    ----------
+    estimate : embodied double-integrator estimate
+        Duck-typed: float attributes ``d_over_b``, ``x0_over_b``, ``v0_over_b`` and
+        ``.std`` with the same names (1 sigma). The initial state is
+        ``[x0_over_b, v0_over_b]`` (at the estimate's ``t_ref``) with covariance from
+        ``.std``, unless ``x0``/``P0`` are given.
+    dt : float
+        Sample time (s), > 0.
+    process_noise : float, default 1e-3
+        Spectral density ``q`` of white acceleration noise (embodied units^2 / s^3);
+        the default suits a well-modelled double integrator (the command is exact in
+        embodied units), raise it for unmodelled forces.
+    phi_std, focal_length, pixel_std : float
+        Noise of ``Phi``: either ``phi_std`` directly or ``pixel_std / focal_length``
+        (default ``pixel_std`` = quantisation, ``1/sqrt(12)`` px).
+    phi_typical : float, optional
+        ``|Phi|`` at which the estimate's ``d/b`` uncertainty enters ``R``; default
+        ``|x0_over_b / d_over_b|``.
+    x0 : array_like, shape (2,), optional
+        Initial embodied state.
+    P0 : array_like, shape (2, 2), optional
+        Initial covariance.
+
+    Returns
+    -------
+    filterpy.kalman.KalmanFilter
+        ``dim_x = 2``, ``dim_z = 1``, ``dim_u = 1``; ``F``, ``B``, ``H``, ``Q``, ``R``,
+        ``x``, ``P`` set as above.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> est = NS(d_over_b=2.0, x0_over_b=1.0, v0_over_b=0.0,
+    ...          std=NS(d_over_b=0.0, x0_over_b=0.01, v0_over_b=0.01))
+    >>> kf = embodied_kalman_filter(est, 1 / 30, phi_std=0.005)
+    >>> kf.predict(u=0.0)
+    >>> kf.update(0.5 * est.d_over_b)
+    >>> round(float(kf.x[0, 0]), 6)
+    1.0
+    """
+    from filterpy.kalman import KalmanFilter
+
+    h = float(dt)
+    if not (math.isfinite(h) and h > 0.0):
+        raise ArgumentError("dt", None, f"dt must be > 0, got {dt}")
+    q = float(process_noise)
+    if not (math.isfinite(q) and q >= 0.0):
+        raise ArgumentError("process_noise", None, f"process_noise must be >= 0, got {q}")
+    ratio = _field(estimate, "d_over_b")
+    if ratio == 0.0:
+        raise ArgumentError("estimate", None, "estimate.d_over_b is zero: no embodied scale")
+    s_phi = _phi_std(phi_std, focal_length, pixel_std)
+    s_ratio = _std(estimate, "d_over_b")
+    kf = KalmanFilter(dim_x=2, dim_z=1, dim_u=1)
+    kf.F = np.array([[1.0, h], [0.0, 1.0]])
+    kf.B = np.array([[0.5 * h * h], [h]])
+    kf.H = np.array([[1.0, 0.0]])
+    kf.Q = white_acceleration_covariance(q, h)
+    if x0 is None:
+        xs = np.array([[_field(estimate, "x0_over_b")], [_field(estimate, "v0_over_b")]])
+    else:
+        xs = np.asarray(x0, dtype=np.float64).reshape(2, 1)
+    kf.x = xs
+    if P0 is None:
+        sx = max(_std(estimate, "x0_over_b"), 1e-9)
+        sv = max(_std(estimate, "v0_over_b"), 1e-9)
+        kf.P = np.diag([sx * sx, sv * sv])
+    else:
+        P = np.asarray(P0, dtype=np.float64)
+        if P.shape != (2, 2):
+            raise ArgumentError("P0", None, f"P0 must be 2x2, got {P.shape}")
+        kf.P = P.copy()
+    if phi_typical is None:
+        phi_typical = abs(float(xs[0, 0]) / ratio)
+    p = float(phi_typical)
+    kf.R = np.array([[ratio * ratio * s_phi * s_phi + p * p * s_ratio * s_ratio]])
+    if kf.R[0, 0] <= 0.0:
+        kf.R = np.array([[1e-12 * max(1.0, ratio * ratio)]])
+    return kf
