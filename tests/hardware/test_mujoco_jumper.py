@@ -1,0 +1,273 @@
+"""Tests of the MuJoCo jumper plant against the physics it is built from."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from evrctl.exceptions import ArgumentError, ArgumentTypeError, PlantError, ShapeError
+from evrctl.hardware.base import JumpingPlant, Plant
+from evrctl.hardware.mujoco_jumper import Flight, MujocoJumper
+
+TILT = math.radians(20.0)
+
+
+def _lag(u: np.ndarray, tau: float, dt: float = 1e-3) -> np.ndarray:
+    """Activation at the start of each step (exact first-order lag, zero initial state)."""
+    e = math.exp(-dt / tau)
+    act = np.zeros(len(u))
+    a = 0.0
+    for k, uk in enumerate(u):
+        act[k] = a
+        a = e * a + (1 - e) * uk
+    return act
+
+
+def test_protocol_and_standing_start() -> None:
+    with MujocoJumper(seed=0) as plant:
+        assert isinstance(plant, Plant) and isinstance(plant, JumpingPlant)
+        obs = plant.reset(seed=0)
+        tr = obs.truth
+        assert obs.t == 0.0 and obs.has_frame and obs.frame is None  # projected: no image
+        assert obs.contact and tr["on_ground"] == (True, True)
+        np.testing.assert_allclose(tr["leg_extension"], 0.0, atol=2e-3)  # soft stop
+        # the line is exactly `distance` ahead of the camera, at its height
+        x_line, z_line = tr["line_position"]
+        assert x_line - tr["body_position"][0] == pytest.approx(3.0, abs=1e-12)
+        assert z_line == pytest.approx(tr["body_position"][2], abs=1e-9)
+        assert abs(obs.phi) <= 0.5 / plant.fy + 1e-12
+        assert tr["stroke_limits"] == (0.0, 0.5)
+        assert tr["b"] == pytest.approx(0.2)
+        assert tr["d_embodied"] == pytest.approx(15.0)
+        assert tr["g_embodied"] == pytest.approx(49.05)
+        assert tr["landing_x"] is None and tr["landed_on_platform"] is None
+        # start platform edge in front of the toes; robot stands at rest
+        assert tr["start_edge_x"] > tr["body_position"][0]
+        np.testing.assert_allclose(tr["body_velocity"], 0.0, atol=1e-3)
+
+
+def test_frame_schedule() -> None:
+    plant = MujocoJumper(fps=60.0)
+    times = [0.0]
+    plant.reset()
+    for _ in range(1000):
+        obs = plant.step(0.0)
+        if obs.has_frame:
+            assert obs.frame_time == obs.t
+            times.append(obs.t)
+    assert len(times) == 61  # frames at k/60 s for k = 0..60 within 1 s
+    gaps = np.diff(times)
+    assert np.all((gaps > 0.0155) & (gaps < 0.0175))
+    np.testing.assert_allclose(times[-1], 1.0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("gain", "gravity", "tau"), [(1.0, 9.81, 0.1), (2.0, 3.71, 0.05),
+                                                     (0.5, 19.62, 0.2)])
+def test_vertical_acceleration_matches_actuator_force(gain: float, gravity: float,
+                                                       tau: float) -> None:
+    """While the feet are on the ground: body z'' = 2 gain act / m_body - g (1 %)."""
+    plant = MujocoJumper(gain=gain, gravity=gravity, tau=tau)
+    plant.reset()
+    n = 700
+    t = np.arange(n) * 1e-3
+    balance = gravity * 10.0 / (2 * gain)
+    u = balance * (1.25 + 0.6 * np.sin(2 * np.pi * 2.0 * t))
+    act = _lag(u, tau)
+    predicted = 2 * gain * act / 10.0 - gravity
+    checked = 0
+    for k in range(n):
+        tr = plant.step(float(u[k])).truth
+        ext = tr["leg_extension"]
+        if not (0.01 < ext[0] < 0.49 and all(tr["on_ground"])):
+            continue
+        if abs(predicted[k]) < 0.05 * gravity:
+            continue
+        acc = tr["body_acceleration"][2]
+        assert acc == pytest.approx(predicted[k], rel=0.01), k
+        assert tr["leg_force"].sum() == pytest.approx(2 * gain * act[k], rel=1e-6)
+        checked += 1
+    assert checked > 200
+
+
+def _scripted_jump(plant: MujocoJumper, u_push: float, push_steps: int) -> list:
+    """Tilt, hold, constant push, legs off; returns all observations of the flight phase."""
+    plant.reset()
+    plant.set_tilt(TILT)
+    obs = plant.step_many(0.0, 1)
+    for _ in range(800):
+        obs = plant.step(0.0)
+    assert obs.truth["body_pitch"] == pytest.approx(TILT, abs=math.radians(0.3))
+    for _ in range(push_steps):
+        obs = plant.step(u_push)
+    plant.set_legs_enabled(False)
+    out = [plant.step(u_push)]
+    for _ in range(4000):
+        out.append(plant.step(0.0))
+        if out[-1].truth["flight"] is not None:
+            break
+    return out
+
+
+def test_open_loop_push_launches_and_records_landing() -> None:
+    plant = MujocoJumper(distance=1.5)
+    flight_obs = _scripted_jump(plant, u_push=300.0, push_steps=230)
+    first = flight_obs[0]
+    assert float(first.u_applied[0]) == 0.0  # legs off: command ignored, no force
+    assert float(first.truth["leg_force"].sum()) == 0.0
+    tr = flight_obs[-1].truth
+    f = tr["flight"]
+    assert isinstance(f, Flight)
+    assert f.takeoff_surface == "start platform"
+    assert f.duration > 0.3
+    # the body flew ballistically to the first touch (state 0.2 s after take-off, when
+    # the cushioned legs have stopped moving relative to the body)
+    g = 9.81
+    mid = next(o for o in flight_obs if o.t >= f.takeoff_time + 0.2).truth
+    (x0, _, z0), (vx, _, vz) = mid["body_position"], mid["body_velocity"]
+    z1 = f.landing_position[2]
+    t_fl = (vz + math.sqrt(vz * vz - 2 * g * (z1 - z0))) / g
+    assert f.landing_position[0] == pytest.approx(x0 + vx * t_fl, abs=0.005)
+    assert f.landing_time == pytest.approx(mid["t"] + t_fl, abs=2e-3)
+    assert math.degrees(math.atan2(*f.takeoff_velocity[::2])) == pytest.approx(20.0, abs=1.0)
+    assert tr["landing_x"] == f.landing_position[0]
+    assert tr["aim_error"] == pytest.approx((f.landing_position[0] - f.line_x) / 1.5)
+    assert tr["landed_on_platform"] is (f.landing_surface == "landing platform")
+    assert f.landing_surface in ("landing platform", "landing platform side", "ground")
+    # the line is lost (with a reason) at some frames of the flight, never silently
+    frames = [o for o in flight_obs if o.has_frame]
+    assert frames
+    assert all((o.phi is None) == (o.lost is not None) for o in frames)
+    assert any(o.lost for o in frames)
+    assert f.to_dict()["aim_error"] == pytest.approx(f.aim_error)
+    assert "aim error" in f.summary()
+
+
+def test_bad_commands_raise_and_are_not_applied() -> None:
+    plant = MujocoJumper()
+    plant.reset()
+    plant.step(50.0)
+    for bad in (math.nan, math.inf, -math.inf, np.array([np.nan]), [math.inf]):
+        with pytest.raises(PlantError):
+            plant.step(bad)
+        with pytest.raises(PlantError):
+            plant.step_many(bad, 10)
+    assert plant.t == pytest.approx(1e-3)
+    with pytest.raises(ShapeError):
+        plant.step([1.0, 2.0])
+    with pytest.raises(ArgumentError):
+        plant.step_many(1.0, 0)
+    with pytest.raises(ArgumentError):
+        plant.set_tilt(math.radians(25))
+    with pytest.raises(ArgumentError):
+        plant.set_tilt(math.nan)
+    plant.close()
+    with pytest.raises(PlantError):
+        plant.step(0.0)
+
+
+def test_bad_parameters() -> None:
+    with pytest.raises(ArgumentError):
+        MujocoJumper(distance=-1.0)
+    with pytest.raises(ArgumentError):
+        MujocoJumper(render="video")  # type: ignore[arg-type]
+    with pytest.raises(ArgumentTypeError):
+        MujocoJumper(resolution=200.5)  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError):
+        MujocoJumper(quantization_offset=0.7)
+    with pytest.raises(ArgumentError):
+        MujocoJumper(tau=0.0)
+
+
+def test_step_many_equals_repeated_steps() -> None:
+    a, b = MujocoJumper(seed=3), MujocoJumper(seed=3)
+    a.reset(seed=3)
+    b.reset(seed=3)
+    for u in (30.0, 80.0, 55.0, 0.0):
+        n = a.steps_to_next_frame
+        oa = a.step_many(u, 1000)
+        for _ in range(n):
+            ob = b.step(u)
+        assert oa.t == ob.t and oa.has_frame and ob.has_frame
+        assert oa.phi == ob.phi
+        np.testing.assert_array_equal(oa.truth["body_position"], ob.truth["body_position"])
+
+
+def test_projected_quantisation_model() -> None:
+    plant = MujocoJumper(seed=7)
+    obs = plant.reset(seed=7)
+    delta = plant._delta
+    assert -0.5 <= delta <= 0.5
+    assert MujocoJumper(seed=7).reset(seed=7).features == obs.features  # reproducible
+    assert MujocoJumper().reset(seed=8).features != obs.features or delta == 0.0
+    rows = []
+    for k in range(600):
+        o = plant.step(60.0 + 40.0 * math.sin(2 * math.pi * k / 500))
+        if o.has_frame and o.phi is not None:
+            p = o.truth["line_row"]
+            row = o.features["row"]
+            assert row == pytest.approx(round(p + delta) - delta, abs=1e-9)
+            assert o.phi == pytest.approx((row - plant.cy) / plant.fy)
+            rows.append(row)
+    assert len(set(rows)) > 5  # the line moved across several rows
+
+
+def test_phi_sign_and_scale() -> None:
+    """phi increases when the camera rises, by (rise / distance) in normalised units."""
+    plant = MujocoJumper(distance=2.0, quantization_offset=0.0)
+    z0 = plant.reset().truth["body_position"][2]
+    obs = None
+    for _ in range(400):
+        obs = plant.step(70.0)
+    while True:
+        obs = plant.step(49.05)
+        if obs.has_frame:
+            break
+    rise = obs.truth["body_position"][2] - z0
+    assert rise > 0.05
+    exact_phi = (obs.truth["line_row"] - plant.cy) / plant.fy
+    assert exact_phi == pytest.approx(rise / 2.0, rel=1e-3)
+    assert obs.phi == pytest.approx(rise / 2.0, abs=0.5 / plant.fy)
+
+
+def test_tilt_reaches_the_stop_and_feet_stay() -> None:
+    plant = MujocoJumper()
+    x0 = plant.reset().truth["body_position"][0]
+    plant.set_tilt(TILT)
+    obs = plant.step_many(0.0, 1)
+    for _ in range(70):
+        obs = plant.step_many(0.0, 1000)
+    tr = obs.truth
+    assert tr["body_pitch"] == pytest.approx(TILT, abs=math.radians(0.2))
+    assert tr["on_ground"] == (True, True)
+    # the camera moved forward by its height above the ankle times sin(20 deg)
+    assert tr["body_position"][0] - x0 == pytest.approx(0.045 * math.sin(TILT), abs=3e-3)
+    # pitch tilts the camera down: the line moves up in the image (phi < 0)
+    assert obs.phi < -0.3
+
+
+def test_image_and_projected_rows_agree() -> None:
+    """Rendered (HSV threshold) and projected line rows agree within 0.5 px."""
+    img = MujocoJumper(render="image")
+    prj = MujocoJumper(render="projected", quantization_offset=0.0)
+    with img, prj:
+        oi, op = img.reset(), prj.reset()
+        assert oi.frame is not None and oi.frame.shape == (200, 200, 3)
+        assert oi.frame.dtype == np.uint8
+        n_still = n_moving = 0
+        for k in range(1200):
+            u = 0.0 if k < 200 else 60.0 + 40.0 * math.sin(2 * math.pi * (k - 200) / 700)
+            oi, op = img.step(u), prj.step(u)
+            if not oi.has_frame:
+                continue
+            assert op.has_frame and oi.phi is not None and op.phi is not None
+            exact = oi.truth["line_row"]
+            assert exact == pytest.approx(op.truth["line_row"], abs=1e-9)
+            assert abs(oi.features["row"] - exact) <= 0.5
+            assert abs(op.features["row"] - oi.features["row"]) <= 0.5 + 1e-9
+            if k < 200:
+                n_still += 1
+            else:
+                n_moving += 1
+        assert n_still >= 10 and n_moving >= 55
