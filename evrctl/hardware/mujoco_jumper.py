@@ -627,7 +627,12 @@ class MujocoJumper:
         self._renderer: Any = None
         self._closed = False
         if self.render == "image":
-            self._renderer = mj.Renderer(m, h, h)
+            try:
+                self._renderer = mj.Renderer(m, h, h)
+            except Exception as exc:  # no usable OpenGL backend in this process
+                raise PlantError(
+                    "render='image' needs an offscreen OpenGL context: set MUJOCO_GL=egl "
+                    f"(or osmesa) before mujoco is first imported ({exc})") from exc
             flags = self._renderer.scene.flags
             for f in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_FOG",
                       "mjRND_HAZE"):

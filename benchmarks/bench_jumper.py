@@ -1,0 +1,81 @@
+"""Benchmark of the MuJoCo jumper plant (plain script: ``python benchmarks/bench_jumper.py``).
+
+Prints
+* projected mode: simulated seconds per wall second for a 30 s frame-rate loop (a PD on
+  the line measurement, stepping with ``step_many`` to each frame) and for a 1 kHz loop
+  calling ``step`` every millisecond (target >= 20x real time);
+* image mode: milliseconds per rendered and measured 200 x 200 frame with the offscreen
+  buffer equal to the camera size, and the same scene with the paper's 5000 x 5000
+  buffer, and their ratio.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from evrctl.hardware.mujoco_jumper import MujocoJumper
+
+
+def _frame_loop(plant: MujocoJumper, seconds: float) -> float:
+    """Hover under a PD on phi at the frame rate; returns wall seconds."""
+    obs = plant.reset(seed=0)
+    phi0 = obs.phi if obs.phi is not None else 0.0
+    balance = 49.05
+    u = balance
+    prev = 0.0
+    t0 = time.perf_counter()
+    while plant.t < seconds:
+        obs = plant.step_many(u, plant.steps_to_next_frame)
+        if obs.phi is not None:
+            target = 0.01 * math.sin(2 * math.pi * obs.t)  # about 3 cm at 3 m
+            e = target - (obs.phi - phi0)
+            u = balance + 3000.0 * e + 300.0 * (e - prev) * 60.0 / 60.0
+            u = max(u, 0.0)
+            prev = e
+    return time.perf_counter() - t0
+
+
+def _ms_loop(plant: MujocoJumper, seconds: float) -> float:
+    """A 1 kHz loop calling step() every millisecond (sinusoidal force)."""
+    plant.reset(seed=0)
+    n = round(seconds / plant.dt)
+    t0 = time.perf_counter()
+    for k in range(n):
+        plant.step(55.0 + 20.0 * math.sin(2 * math.pi * k / 1000))
+    return time.perf_counter() - t0
+
+
+def _render_ms(offscreen: int | None, frames: int) -> float:
+    """Milliseconds per frame (render + HSV measurement), physics excluded."""
+    with MujocoJumper(render="image", resolution=200, offscreen_size=offscreen) as plant:
+        plant.reset()
+        plant._frame()  # warm up the GL context
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            plant._frame()
+        return (time.perf_counter() - t0) / frames * 1e3
+
+
+def main() -> None:
+    sim = 30.0
+    proj = MujocoJumper(render="projected", seed=0)
+    wall_f = _frame_loop(proj, sim)
+    wall_m = _ms_loop(proj, 10.0)
+    print(f"projected, frame-rate loop (step_many): {sim:.0f} s simulated in {wall_f:.3f} s wall "
+          f"= {sim / wall_f:.1f}x real time")
+    print(f"projected, 1 kHz loop (step):           10 s simulated in {wall_m:.3f} s wall "
+          f"= {10.0 / wall_m:.1f}x real time")
+    ms_small = _render_ms(None, 60)
+    print(f"image, 200x200, offscreen 200x200:      {ms_small:.1f} ms/frame")
+    try:
+        ms_big = _render_ms(5000, 10)
+    except Exception as exc:  # the GL driver may refuse a 5000x5000 buffer
+        print(f"image, 200x200, offscreen 5000x5000:    not available here ({exc})")
+        return
+    print(f"image, 200x200, offscreen 5000x5000:    {ms_big:.1f} ms/frame "
+          f"(ratio {ms_big / ms_small:.1f}x slower)")
+
+
+if __name__ == "__main__":
+    main()
