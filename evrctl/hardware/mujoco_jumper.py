@@ -12,7 +12,7 @@ World (x toward the gap, z up, metres)
       (the settled height with the legs retracted), so the horizontal camera-to-line
       distance is exactly ``distance`` -- the characteristic scale ``d`` of vision,
       ``Phi_W = X_2 / X_3`` (paper, "Uncalibrated Jumping").
-      For ``distance < 1.21`` the two platforms overlap (they are static, so this is
+      For ``distance < 1.16`` the two platforms overlap (they are static, so this is
       harmless); there is a real gap for larger distances.
 
 Robot
@@ -44,8 +44,8 @@ Robot
       of the stroke in flight and the robot lands with its legs extended, as it took
       off. While the legs are on there is no damping.
 
-Physics: timestep 1 ms, ``implicitfast`` integrator, stiff contacts and joint limits
-(``solref = 0.004``). While both feet are on the ground and the legs are between their
+Physics: timestep 1 ms, ``implicitfast`` integrator, stiff contacts and leg stops
+(``solref = 0.004``) and stiffer ankle stops (``solref = 0.003``, impedance 0.99). While both feet are on the ground and the legs are between their
 stops, the body's vertical acceleration is exactly ``(F_left + F_right) / m_body - g``
 (the legs and feet do not enter: they are below the actuators). When the legs reach
 the end of their stroke in a jump, the body drags them (0.202 kg) along, so the launch
@@ -69,10 +69,13 @@ scales ``phi`` by ``H / (H - 1)`` and so biases the estimated distance by ``-1 /
 * ``render="projected"``: the line is projected analytically (pinhole, full camera pose
   including pitch) and its row quantised as ``round(p + Delta) - Delta`` (paper's
   quantisation model, ``Delta`` in pixels, random per run from ``seed`` unless
-  ``quantization_offset`` is given). No rendering: about 100x real time.
+  ``quantization_offset`` is given). No rendering: 35-40x real time
+  (``benchmarks/bench_jumper.py``).
 * ``render="image"``: MuJoCo renders a ``resolution x resolution`` frame (offscreen
-  buffer exactly that size; shadows, reflections, skybox, fog and haze off), and the
-  line row is measured by an HSV threshold (mean row of red pixels).
+  buffer exactly that size; 4x multisampling; shadows, reflections, skybox, fog and
+  haze off; about 10-20 ms per 200 x 200 frame), and the line row is measured by an
+  HSV threshold (mean row of the red pixels, the paper's measurement; within 0.5 px of
+  the exact projection). ``obs.frame`` is the rendered image as a BGR view (no copy).
 
 Ground truth (``obs.truth``; tasks must never read it) is computed lazily from a small
 state snapshot, so it costs almost nothing unless read.
