@@ -27,6 +27,7 @@ from evrctl.hardware import (
     Rover,
     TargetTracker,
 )
+from evrctl.identification import ImpulseEstimate, ImpulseStd, fit_impulse_response
 from evrctl.models import (
     ConvolutionModel,
     DoubleIntegrator,
@@ -49,7 +50,9 @@ __all__ = [
     "ExcitationError",
     "ExponentialBasis",
     "FIRBasis",
+    "ImpulseEstimate",
     "ImpulseResponse",
+    "ImpulseStd",
     "InfeasibleJump",
     "LaggedActuator",
     "MujocoJumper",
@@ -65,4 +68,5 @@ __all__ = [
     "TargetTracker",
     "__version__",
     "exceptions",
+    "fit_impulse_response",
 ]

@@ -1,0 +1,550 @@
+"""Numerical core of :func:`evrctl.identification.impulse.fit_impulse_response` (private).
+
+Two solvers for eq. (jumpingproblem) / (slidingadaptiveproblem) of the paper:
+
+* :func:`first_order_fit` — the first-order lag ``G/d = c exp(-t/tau)/tau`` by variable
+  projection: for a fixed ``tau`` the problem is linear least squares, ``tau`` is found
+  by a bounded scalar search on ``log tau``.
+* :func:`basis_fit` — any basis, non-negative coefficients by a QP through ``qpsolvers``,
+  optional kernel ("stable spline") regularisation with hyperparameters by marginal
+  likelihood.
+
+Regressor of the lag, computed from cached pieces
+---------------------------------------------------
+For ``y = f_tau * u`` (``tau y' + y = u``) the exact identity
+
+.. math::
+
+    \\iint_{t_0} y = \\iint_{t_0} u - \\tau \\int_{t_0} u + \\tau^2 y(t)
+                     + \\left[\\tau y(t_0)(t - t_0) - \\tau^2 y(t_0)\\right]
+
+holds for any command; the bracket lies in the span of the offset and velocity
+columns. The double and single integrals are computed once (exactly, by
+:func:`~evrctl.identification.signals.integrals`); only the filter state ``y`` changes
+with ``tau`` — one O(M) :func:`~evrctl.identification.signals.exponential_filter` per
+evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evrctl.exceptions import ArgumentError, EstimationError
+from evrctl.identification.signals import (
+    basis_filtered_double_integral,
+    exponential_filter,
+    integrals,
+)
+
+__all__ = ["BasisSolution", "FirstOrderSolution", "basis_fit", "first_order_fit"]
+
+FloatArray = NDArray[np.float64]
+
+
+# ------------------------------------------------------------------------- first order
+
+
+class _LagRegressors:
+    """Cache of the ``tau``-independent pieces of the first-order regressors."""
+
+    def __init__(
+        self,
+        t_u: FloatArray,
+        u: FloatArray,
+        t: FloatArray,
+        t0: float,
+        hold: str,
+    ) -> None:
+        self.t_u = t_u
+        self.u = u
+        self.t = t
+        self.t0 = t0
+        self.hold = hold
+        self.j1 = integrals(t_u, u, t, t0=t0, hold=hold, order=1)  # type: ignore[arg-type]
+        self.j2 = integrals(t_u, u, t, t0=t0, hold=hold, order=2)  # type: ignore[arg-type]
+        k = np.searchsorted(t_u, t, side="right") - 1
+        self.before = k < 0
+        kk = np.clip(k, 0, t_u.size - 1)
+        self.k = kk
+        self.s = np.where(self.before, 0.0, t - t_u[kk])
+        self.u_k = np.where(self.before, 0.0, u[:, kk])
+        slope = np.zeros_like(u)
+        if hold == "linear" and t_u.size > 1:
+            slope[:, :-1] = np.diff(u, axis=1) / np.diff(t_u)
+        self.m_k = np.where(self.before, 0.0, slope[:, kk])
+        self.dt = t - t0
+
+    def filtered(self, tau: float) -> FloatArray:
+        """``(f_tau * u)(t)`` at the frame times, exact for the held command; (n_in, N)."""
+        yk = exponential_filter(self.t_u, self.u, [tau], hold=self.hold)[:, 0, :]  # type: ignore[arg-type]
+        e = np.exp(-self.s / tau)
+        e1 = -np.expm1(-self.s / tau)
+        y = yk[:, self.k] * e + self.u_k * e1 + self.m_k * (self.s - tau * e1)
+        return np.where(self.before, 0.0, y)
+
+    def lag_columns(self, tau: float) -> FloatArray:
+        """``∬_{t0}(f_tau * u)`` at the frame times, exactly; (n_in, N).
+
+        ``t0`` must be the first frame time (``y(t0)`` is read from the first column).
+        """
+        y = self.filtered(tau)
+        y0 = y[:, :1]
+        return self.j2 - tau * self.j1 + tau**2 * (y - y0) + tau * y0 * self.dt
+
+    def lag_derivative(self, tau: float) -> FloatArray:
+        """``d/dtau`` of :meth:`lag_columns` (central difference on the filter only)."""
+        h = 1e-5 * tau
+        y = self.filtered(tau)
+        dy = (self.filtered(tau + h) - self.filtered(tau - h)) / (2 * h)
+        y0, dy0 = y[:, :1], dy[:, :1]
+        return (
+            -self.j1
+            + 2 * tau * (y - y0)
+            + tau**2 * (dy - dy0)
+            + (y0 + tau * dy0) * self.dt
+        )
+
+    def state_column(self, tau: float) -> FloatArray:
+        """Double integral of the lag's free response from ``t0``, over ``tau^2``.
+
+        ``∬_{t0} exp(-(s - t0)/tau) / tau^2 = x - 1 + exp(-x)``, ``x = (t - t0)/tau``:
+        the effect of an unknown actuator state at ``t0`` (it leaves ``X(t0)`` and
+        ``Ẋ(t0)`` unchanged, so the offset and velocity estimates keep their meaning).
+        """
+        x = self.dt / tau
+        return np.asarray(x + np.expm1(-x), dtype=np.float64)
+
+    def state_derivative(self, tau: float) -> FloatArray:
+        """``d/dtau`` of :meth:`state_column`."""
+        x = self.dt / tau
+        return np.asarray(-np.expm1(-x) * (-x / tau), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class FirstOrderSolution:
+    """Raw first-order fit: parameters per output in the scale of ``1/d``."""
+
+    tau: float
+    theta: FloatArray  # (n_out, p) linear parameters
+    names: tuple[str, ...]  # names of the p linear columns
+    design: FloatArray  # (N_all, p) at the optimal tau
+    fitted: FloatArray  # (n_out, N_all)
+    cov: FloatArray  # (n_out*p + 1, n_out*p + 1) joint covariance, last = tau
+    sigma: FloatArray  # (n_out,) residual std
+    evaluations: int
+    status: str
+    cost: float
+
+
+def _poly_columns(dt: FloatArray, offset: bool, velocity: bool, gravity: bool) -> tuple[
+    list[FloatArray], list[str]
+]:
+    cols: list[FloatArray] = []
+    names: list[str] = []
+    if offset:
+        cols.append(np.ones_like(dt))
+        names.append("offset")
+    if velocity:
+        cols.append(dt)
+        names.append("velocity")
+    if gravity:
+        cols.append(-0.5 * dt**2)
+        names.append("gravity")
+    return cols, names
+
+
+def _lstsq_scaled(A: FloatArray, Y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Least squares with column equilibration; returns (theta (p, n_out), rss (n_out,))."""
+    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
+    norms[norms == 0] = 1.0
+    As = A / norms
+    q, r = np.linalg.qr(As)
+    qy = q.T @ Y
+    theta = np.linalg.solve(r, qy) / norms[:, None] if np.all(np.abs(np.diag(r)) > 1e-13) else (
+        np.linalg.lstsq(As, Y, rcond=None)[0] / norms[:, None]
+    )
+    res = Y - A @ theta
+    return theta, np.einsum("ij,ij->j", res, res)
+
+
+def first_order_fit(
+    t: FloatArray,
+    phi: FloatArray,
+    t_u: FloatArray,
+    u: FloatArray,
+    *,
+    t0: float,
+    loss: NDArray[np.bool_],
+    offset: bool,
+    velocity: bool,
+    gravity: bool,
+    initial_state: bool,
+    tau_bounds: tuple[float, float],
+    hold: str,
+    n_grid: int = 25,
+) -> FirstOrderSolution:
+    """Variable-projection fit of the first-order model (see the module docstring).
+
+    ``phi`` is ``(n_out, N)``; ``u`` (already offset by its mean) ``(n_in, M)``; ``loss``
+    selects the frames entering the loss.
+    """
+    from scipy.optimize import minimize_scalar
+
+    cache = _LagRegressors(t_u, u, t, t0, hold)
+    n_in = u.shape[0]
+    poly, pnames = _poly_columns(cache.dt, offset, velocity, gravity)
+    gains = [f"gain[{j}]" for j in range(n_in)]
+    names = tuple(pnames + gains + (["state"] if initial_state else []))
+    Y = phi[:, loss].T
+    n_eval = 0
+
+    def design(tau: float) -> FloatArray:
+        cols = poly + list(cache.lag_columns(tau))
+        if initial_state:
+            cols.append(cache.state_column(tau))
+        return np.stack(cols, axis=1)
+
+    def cost(log_tau: float) -> float:
+        nonlocal n_eval
+        n_eval += 1
+        A = design(float(np.exp(log_tau)))[loss]
+        _, rss = _lstsq_scaled(A, Y)
+        return float(rss.sum())
+
+    lo, hi = np.log(tau_bounds[0]), np.log(tau_bounds[1])
+    grid = np.linspace(lo, hi, n_grid)
+    costs = np.array([cost(g) for g in grid])
+    i = int(np.argmin(costs))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, n_grid - 1)]
+    opt = minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": 1e-7})
+    log_tau = float(opt.x) if opt.fun <= costs[i] else float(grid[i])
+    tau = float(np.exp(log_tau))
+    at_bound = log_tau - lo < 1e-3 or hi - log_tau < 1e-3
+    status = "tau_at_bound" if at_bound else "optimal"
+    A_all = design(tau)
+    A = A_all[loss]
+    theta, rss = _lstsq_scaled(A, Y)  # (p, n_out)
+    fitted = (A_all @ theta).T
+    n_out = Y.shape[1]
+    p = A.shape[1]
+    n = A.shape[0]
+    dof = max(n - p - 1, 1)
+    sigma = np.sqrt(rss / dof)
+    # joint Jacobian over [theta_0, ..., theta_{n_out-1}, tau]
+    dA = np.zeros_like(A_all)
+    lag_d = cache.lag_derivative(tau)
+    n_poly = len(poly)
+    dA[:, n_poly : n_poly + n_in] = lag_d.T
+    if initial_state:
+        dA[:, -1] = cache.state_derivative(tau)
+    dA = dA[loss]
+    jac = np.zeros((n_out * n, n_out * p + 1))
+    for k in range(n_out):
+        rows = slice(k * n, (k + 1) * n)
+        jac[rows, k * p : (k + 1) * p] = A / sigma[k]
+        jac[rows, -1] = (dA @ theta[:, k]) / sigma[k]
+    scale = np.sqrt(np.einsum("ij,ij->j", jac, jac))
+    scale[scale == 0] = 1.0
+    js = jac / scale
+    cov = np.linalg.pinv(js.T @ js) / np.outer(scale, scale)
+    return FirstOrderSolution(
+        tau=tau,
+        theta=np.ascontiguousarray(theta.T),
+        names=names,
+        design=A_all,
+        fitted=fitted,
+        cov=cov,
+        sigma=sigma,
+        evaluations=n_eval,
+        status=status,
+        cost=float(rss.sum()),
+    )
+
+
+# ------------------------------------------------------------------------------ basis
+
+
+@dataclass(frozen=True)
+class BasisSolution:
+    """Raw basis fit."""
+
+    theta: FloatArray  # (n_out, p)
+    names: tuple[str, ...]
+    design: FloatArray  # (N_all, p)
+    fitted: FloatArray  # (n_out, N_all)
+    cov: FloatArray  # (n_out, p, p)
+    sigma: FloatArray
+    solver: str
+    status: str
+    iterations: int
+    cost: float
+    hyper: dict[str, float]
+
+
+def basis_design(
+    t: FloatArray,
+    t_u: FloatArray,
+    u: FloatArray,
+    basis: Any,
+    *,
+    t0: float,
+    offset: bool,
+    velocity: bool,
+    gravity: bool,
+    hold: str,
+) -> tuple[FloatArray, tuple[str, ...], int]:
+    """Design matrix ``[poly | ∬(f_k * u_j)]`` (N, p); names; number of poly columns."""
+    reg = basis_filtered_double_integral(
+        t_u, u, basis, t, t0=t0, hold=hold, history=True  # type: ignore[arg-type]
+    )
+    n_in, nb, _ = reg.shape
+    poly, pnames = _poly_columns(t - t0, offset, velocity, gravity)
+    cols = poly + [reg[j, k] for j in range(n_in) for k in range(nb)]
+    names = tuple(pnames + [f"c[{j},{k}]" for j in range(n_in) for k in range(nb)])
+    return np.stack(cols, axis=1), names, len(poly)
+
+
+def kernel_matrix(kind: str, n: int, alpha: float, rho: float = 0.9) -> FloatArray:
+    """Stable-spline prior covariance of ``n`` ordered coefficients (unit scale).
+
+    ``"tc"``: ``alpha^max(i,j)``; ``"dc"``: ``alpha^((i+j)/2) rho^|i-j|``.
+    """
+    i = np.arange(1, n + 1, dtype=np.float64)
+    if kind == "tc":
+        return np.asarray(alpha ** np.maximum.outer(i, i), dtype=np.float64)
+    return np.asarray(
+        alpha ** (np.add.outer(i, i) / 2) * rho ** np.abs(np.subtract.outer(i, i)),
+        dtype=np.float64,
+    )
+
+
+def _marginal_likelihood_hyper(
+    A: FloatArray, y: FloatArray, n_poly: int, n_in: int, nb: int, kind: str
+) -> tuple[float, float, float]:
+    """Hyperparameters (lambda, alpha, sigma^2) maximising the restricted likelihood.
+
+    The polynomial columns get a flat prior (projected out); the coefficients of each
+    input get ``N(0, lambda K(alpha))``. Evaluated in the ``n_c``-dimensional form via
+    the determinant lemma (no N x N matrices).
+    """
+    from scipy.optimize import minimize
+
+    if n_poly:
+        qp, _ = np.linalg.qr(A[:, :n_poly])
+        Ac = A[:, n_poly:] - qp @ (qp.T @ A[:, n_poly:])
+        yc = y - qp @ (qp.T @ y)
+    else:
+        Ac, yc = A[:, n_poly:], y
+    n_eff = A.shape[0] - n_poly
+    G = Ac.T @ Ac
+    g = Ac.T @ yc
+    yy = float(yc @ yc)
+
+    def nll(x: FloatArray) -> float:
+        lam, alpha, s2 = np.exp(x[0]), 1 / (1 + np.exp(-x[1])), np.exp(x[2])
+        K = np.kron(np.eye(n_in), kernel_matrix(kind, nb, alpha)) * lam
+        w, V = np.linalg.eigh(K)
+        w = np.clip(w, 0, None)
+        L = V * np.sqrt(w)
+        M = np.eye(L.shape[1]) + (L.T @ G @ L) / s2
+        try:
+            c = np.linalg.cholesky(M)
+        except np.linalg.LinAlgError:
+            return 1e300
+        logdet = n_eff * np.log(s2) + 2 * np.sum(np.log(np.diag(c)))
+        z = np.linalg.solve(c, L.T @ g) / s2
+        quad = yy / s2 - float(z @ z)
+        return float(0.5 * (logdet + quad))
+
+    s2_0 = max(yy / max(n_eff, 1), 1e-30) * 0.1
+    best = None
+    for a0 in (0.5, 0.8, 0.95):
+        x0 = np.array([0.0, np.log(a0 / (1 - a0)), np.log(s2_0)])
+        r = minimize(nll, x0, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6,
+                                                              "maxiter": 600})
+        if best is None or r.fun < best.fun:
+            best = r
+    assert best is not None
+    x = best.x
+    return float(np.exp(x[0])), float(1 / (1 + np.exp(-x[1]))), float(np.exp(x[2]))
+
+
+def solve_bounded_ls(
+    A: FloatArray,
+    y: FloatArray,
+    lb: FloatArray,
+    *,
+    solver: str,
+    reg: FloatArray | None = None,
+) -> tuple[FloatArray, str, str, int]:
+    """``min ||A x - y||^2 (+ x' reg x)`` s.t. ``x >= lb`` through ``qpsolvers``.
+
+    Columns are equilibrated first. Returns ``(x, solver, status, iterations)``.
+    """
+    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
+    norms[norms == 0] = 1.0
+    As = A / norms
+    P = As.T @ As
+    if reg is not None:
+        P = P + reg / np.outer(norms, norms)
+    q = -(As.T @ y)
+    if not np.isfinite(lb).any():
+        x = np.linalg.lstsq(P, -q, rcond=None)[0]
+        return x / norms, "lstsq", "optimal", 0
+    import qpsolvers
+
+    if solver not in qpsolvers.available_solvers:
+        raise EstimationError(
+            f"QP solver {solver!r} is not available; installed: "
+            f"{', '.join(qpsolvers.available_solvers)} (hint: pass solver='proxqp' or install "
+            "the solver's Python package)",
+            status="unavailable",
+            solver=solver,
+        )
+    lbs = np.where(np.isfinite(lb), lb * norms, -np.inf)
+    problem = qpsolvers.Problem(P, q, lb=np.where(np.isfinite(lbs), lbs, -1e20))
+    kwargs: dict[str, Any] = {}
+    if solver == "proxqp":
+        kwargs = {"eps_abs": 1e-12, "eps_rel": 0.0, "max_iter": 10000}
+    elif solver == "cvxopt":
+        kwargs = {"abstol": 1e-14, "reltol": 1e-14, "feastol": 1e-12}
+    try:
+        sol = qpsolvers.solve_problem(problem, solver=solver, **kwargs)
+    except Exception as exc:  # solver back-ends raise their own exception types
+        raise EstimationError(
+            f"QP solver {solver!r} failed: {exc} (hint: try another solver, e.g. "
+            f"solver={'cvxopt' if solver != 'cvxopt' else 'proxqp'!r})",
+            status="exception",
+            solver=solver,
+        ) from exc
+    if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
+        raise EstimationError(
+            f"QP solver {solver!r} did not find a solution (hint: check the data for "
+            "outliers, or try another solver)",
+            status="not_found",
+            solver=solver,
+        )
+    x = np.asarray(sol.x, dtype=np.float64)
+    iters = 0
+    info = sol.extras.get("info") if isinstance(sol.extras, dict) else None
+    if info is not None and hasattr(info, "iter"):
+        iters = int(info.iter)
+    elif isinstance(sol.extras, dict) and "iterations" in sol.extras:
+        iters = int(sol.extras["iterations"])
+    # polish: exact least squares on the free set (removes solver tolerance)
+    x = _polish(P, q, x, lbs)
+    return x / norms, solver, "optimal", iters
+
+
+def _polish(P: FloatArray, q: FloatArray, x: FloatArray, lb: FloatArray) -> FloatArray:
+    """Refine a QP solution by solving the KKT system on its free set (a few passes)."""
+    x = np.maximum(x, np.where(np.isfinite(lb), lb, -np.inf))
+    for _ in range(20):
+        grad = P @ x + q
+        active = np.isfinite(lb) & (x <= lb + 1e-10 * (1 + np.abs(lb))) & (grad >= 0)
+        free = ~active
+        xn = np.where(active, lb, 0.0)
+        if free.any():
+            rhs = -q[free] - P[np.ix_(free, ~free)] @ xn[~free]
+            try:
+                xn[free] = np.linalg.solve(P[np.ix_(free, free)], rhs)
+            except np.linalg.LinAlgError:
+                return x
+        if np.all(xn[np.isfinite(lb)] >= lb[np.isfinite(lb)] - 1e-14):
+            grad = P @ xn + q
+            if np.all(grad[active] >= -1e-9 * (1 + np.abs(q[active]))):
+                return xn
+            x = xn
+            continue
+        return x
+    return x
+
+
+def basis_fit(
+    A_all: FloatArray,
+    names: tuple[str, ...],
+    n_poly: int,
+    n_in: int,
+    nb: int,
+    phi: FloatArray,
+    loss: NDArray[np.bool_],
+    *,
+    nonnegative: bool,
+    regularization: str | float | None,
+    solver: str,
+) -> BasisSolution:
+    """Fit every output of the basis model; see the module docstring."""
+    A = A_all[loss]
+    n, p = A.shape
+    n_out = phi.shape[0]
+    lb = np.full(p, -np.inf)
+    if nonnegative:
+        lb[n_poly:] = 0.0
+    theta = np.zeros((n_out, p))
+    cov = np.zeros((n_out, p, p))
+    sigma = np.zeros(n_out)
+    hyper: dict[str, float] = {}
+    used, status, iters = "lstsq", "optimal", 0
+    cost = 0.0
+    for k in range(n_out):
+        y = phi[k, loss]
+        reg = None
+        if regularization is not None:
+            if isinstance(regularization, str):
+                if regularization not in ("tc", "dc"):
+                    raise ArgumentError(
+                        "regularization",
+                        None,
+                        f"regularization must be None, 'tc', 'dc' or a float, got "
+                        f"{regularization!r}",
+                    )
+                lam, alpha, s2 = _marginal_likelihood_hyper(A, y, n_poly, n_in, nb,
+                                                            regularization)
+                K = np.kron(np.eye(n_in), kernel_matrix(regularization, nb, alpha)) * lam
+                hyper = {"lambda": lam, "alpha": alpha, "sigma2": s2}
+                reg_c = s2 * np.linalg.pinv(K, rcond=1e-12, hermitian=True)
+            else:
+                lam_r = float(regularization)
+                if not np.isfinite(lam_r) or lam_r < 0:
+                    raise ArgumentError(
+                        "regularization", None, f"a ridge weight must be >= 0, got {lam_r!r}"
+                    )
+                # ridge relative to the mean diagonal of the coefficient Gram matrix
+                gc = A[:, n_poly:]
+                reg_c = lam_r * float(np.mean(np.einsum("ij,ij->j", gc, gc))) * np.eye(p - n_poly)
+                hyper = {"ridge": lam_r}
+            reg = np.zeros((p, p))
+            reg[n_poly:, n_poly:] = reg_c
+        x, used, status, iters = solve_bounded_ls(A, y, lb, solver=solver, reg=reg)
+        theta[k] = x
+        r = y - A @ x
+        cost += float(r @ r) + (float(x @ reg @ x) if reg is not None else 0.0)
+        active = np.isfinite(lb) & (x <= lb + 1e-12)
+        free = ~active
+        dof = max(n - int(free.sum()), 1)
+        sigma[k] = np.sqrt(float(r @ r) / dof)
+        H = A[:, free].T @ A[:, free]
+        if reg is not None:
+            H = H + reg[np.ix_(free, free)]
+        sc = np.sqrt(np.diag(H))
+        sc[sc == 0] = 1.0
+        Hi = np.linalg.pinv(H / np.outer(sc, sc), rcond=1e-15) / np.outer(sc, sc)
+        cov[k][np.ix_(free, free)] = sigma[k] ** 2 * Hi
+    fitted = (A_all @ theta.T).T
+    return BasisSolution(
+        theta=theta,
+        names=names,
+        design=A_all,
+        fitted=fitted,
+        cov=cov,
+        sigma=sigma,
+        solver=used,
+        status=status,
+        iterations=iters,
+        cost=cost,
+        hyper=hyper,
+    )

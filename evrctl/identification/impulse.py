@@ -1,0 +1,749 @@
+"""Identification of lagged and multi-input actuators in embodied units.
+
+The camera sees ``phi = X / d`` (up to an offset); the actuator accelerates the camera
+through an unknown impulse response ``G``, against a constant bias ``g_b`` (gravity).
+Eq. (jumpingproblem) of the paper, generalised to a free offset and to several inputs
+and outputs (eqs. (generalizedphiconst), (slidingadaptiveproblem)):
+
+.. math::
+
+    \\phi(t) = \\frac{X(t_0)}{d} + (t - t_0)\\frac{\\dot X(t_0)}{d}
+               - \\frac{1}{2}\\frac{g_b}{d}(t - t_0)^2
+               + \\left(\\frac{G}{d} * \\iint_{t_0} u\\right)(t).
+
+Every estimate is converted to the *embodied unit* of one input by dividing by the DC
+gain of ``G/d`` (eq. (dcgainscale)): the distance is ``1 / DC gain``, gravity
+``(g_b/d) / (DC gain/d)``.
+
+Two model structures:
+
+``model="first_order"`` (recommended for a lag)
+    ``G/d = c exp(-t/tau)/tau``: the :class:`~evrctl.models.LaggedActuator`
+    structure. Variable projection: for each ``tau`` the problem is linear least squares
+    in (offset, velocity, gravity, ``c`` per input and the lag's initial state), and
+    ``tau`` is found by a bounded scalar search on ``log tau``. The unknown actuator
+    state at ``t0`` is one extra regressor, so no data need to be skipped. The model is
+    identifiable from a single-frequency excitation because it has one gain and one time
+    constant; this avoids the ill-posed DC gain of the many-element basis (the issue's
+    measured 10–50 % errors with a free offset).
+``model="basis"``
+    The paper's general form on any :class:`~evrctl.models.ExponentialBasis` or
+    :class:`~evrctl.models.FIRBasis` (default: 50 exponentials log-spaced from half the
+    frame period to 0.5 s, truncated at 4 s), non-negative coefficients by a QP through
+    ``qpsolvers``; optional TC/DC kernel regularisation with hyperparameters by marginal
+    likelihood. Needs an excitation rich in low frequencies (a multisine) for the DC
+    gain to be well determined; ``.std`` reports it.
+
+Sign convention: ``phi`` is measured along the direction in which positive ``u``
+accelerates the camera, and gravity appears as ``-½ (g_b/d) t²`` (``g_b > 0`` pulls
+toward decreasing ``phi``). A DC gain ``<= 0`` raises
+:class:`~evrctl.exceptions.EstimationError` (flip the sign of ``phi`` or ``u``).
+
+Conditioning: the mean command ``ū`` (≈ the force balancing gravity, the paper's
+conditioning offset) is subtracted before fitting and folded back into the gravity
+estimate exactly: ``g_b/d = q + Σ_j ū_j DC_j``.
+
+Examples
+--------
+>>> import numpy as np
+>>> from evrctl.models import LaggedActuator
+>>> from evrctl.identification.impulse import fit_impulse_response
+>>> t_u = np.arange(0.0, 8.0, 1e-3)
+>>> u = 50.0 + 30.0 * np.sin(2 * np.pi * t_u)
+>>> plant = LaggedActuator(b=0.2, tau=0.1, g_b=9.81)
+>>> x = plant.simulate(t_u, u, [0.0, 0.0, 50.0]).outputs[0]
+>>> t, phi = t_u[::17], x[::17] / 3.0            # ~60 fps, distance 3 m
+>>> est = fit_impulse_response(t, phi, u, t_u, model="first_order")
+>>> round(est.distance, 3), round(est.gravity, 3), round(est.tau, 4)   # 3/0.2, 9.81/0.2
+(15.0, 49.05, 0.1)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from evrctl.exceptions import ArgumentError, EstimationError, ExcitationError
+from evrctl.identification._impulse_solvers import (
+    basis_design,
+    basis_fit,
+    first_order_fit,
+)
+from evrctl.identification.signals import drop_nonfinite, validate_samples
+from evrctl.models import (
+    ConvolutionModel,
+    ExponentialBasis,
+    FIRBasis,
+    ImpulseResponse,
+    LaggedActuator,
+)
+
+__all__ = [
+    "ImpulseEstimate",
+    "ImpulseStd",
+    "default_jump_basis",
+    "fit_impulse_response",
+]
+
+FloatArray = NDArray[np.float64]
+ModelKind = Literal["first_order", "basis"]
+
+
+def default_jump_basis(frame_period: float = 1.0 / 60.0) -> ExponentialBasis:
+    """The paper's jumping basis: 50 exponentials, ``frame_period/2`` … 0.5 s, cut at 4 s.
+
+    Parameters
+    ----------
+    frame_period : float
+        Camera frame period (s).
+
+    Returns
+    -------
+    ExponentialBasis
+
+    Examples
+    --------
+    >>> b = default_jump_basis()
+    >>> b.n, round(float(b.taus[0]), 5), b.horizon
+    (50, 0.00833, 4.0)
+    """
+    return ExponentialBasis.logspaced(frame_period / 2.0, 0.5, 50, horizon=4.0)
+
+
+@dataclass(frozen=True)
+class ImpulseStd:
+    """One-sigma uncertainties of an :class:`ImpulseEstimate` (same units).
+
+    From the residual variance and the local Jacobian over *all* parameters (for the
+    first-order model including ``tau``), propagated to ``distance = 1/DC`` and
+    ``gravity = (g_b/d)/(DC/d)`` by the delta method.
+
+    Attributes
+    ----------
+    distance, gravity, v0, offset : float
+    tau : float or None
+        ``None`` for the basis model.
+    dc_gain : float
+        Std of the reference DC gain of ``G/d`` (units ``1/d``).
+
+    Examples
+    --------
+    >>> ImpulseStd(distance=0.1, gravity=0.2, v0=0.0, offset=0.0, tau=None, dc_gain=1e-3).tau
+    """
+
+    distance: float
+    gravity: float
+    v0: float
+    offset: float
+    tau: float | None
+    dc_gain: float
+
+    def to_dict(self) -> dict[str, float | None]:
+        """JSON-safe dictionary.
+
+        Examples
+        --------
+        >>> ImpulseStd(0.1, 0.2, 0.0, 0.0, None, 1e-3).to_dict()["distance"]
+        0.1
+        """
+        return {
+            "distance": self.distance,
+            "gravity": self.gravity,
+            "v0": self.v0,
+            "offset": self.offset,
+            "tau": self.tau,
+            "dc_gain": self.dc_gain,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class ImpulseEstimate:
+    """Identified actuator, distance and gravity in embodied units (eq. (dcgainscale)).
+
+    Attributes
+    ----------
+    model : {"first_order", "basis"}
+    distance : float
+        Distance to the seen feature in embodied units, ``1 / DC gain of G/d`` (output 0,
+        reference input).
+    gravity : float
+        Gravity bias ``g_b`` in embodied units (positive: toward decreasing ``phi``).
+    v0 : float
+        Velocity ``Ẋ(t0)`` in embodied units.
+    offset : float
+        ``X(t0)`` in embodied units (relative to the zero of ``phi``).
+    tau : float or None
+        Lag time constant (first-order model).
+    impulse_response : ImpulseResponse
+        Acceleration impulse response in embodied units (DC gain 1 for the reference
+        input): 1-D for SISO, ``(n_out, n_in, N)`` otherwise.
+    coefficients : ndarray, shape (n_out, n_in, n_basis)
+        Basis coefficients in embodied units (their sum over the basis is the DC gain).
+    basis : ExponentialBasis or FIRBasis
+        The basis (``ExponentialBasis([tau])`` for the first-order model).
+    dc_gain : ndarray, shape (n_out, n_in)
+        DC gains of ``G/d`` (units ``1/d``), before the conversion.
+    distances, gravities, velocities : ndarray, shape (n_out,)
+        Per-output values (each output in the unit of its own reference DC gain).
+    std : ImpulseStd
+    time, measured, fitted, residuals : ndarray
+        Frame times ``(N,)`` and ``phi`` measured / predicted / their difference,
+        ``(n_out, N)``.
+    loss_mask : ndarray of bool, shape (N,)
+        Frames that entered the loss (``skip`` leaves the first ones out).
+    fit_percent : float
+        ``100 (1 - ||r|| / ||phi - mean phi||)`` on the loss frames.
+    solver, status : str
+    iterations : int
+        QP iterations (basis model) or cost evaluations of the ``tau`` search.
+    t0 : float
+        Origin of the integrals (first frame).
+    u_offset : ndarray, shape (n_in,)
+        Conditioning offset subtracted from ``u`` (folded back into ``gravity``).
+    hyperparameters : dict
+        Kernel hyperparameters (regularised basis model).
+    """
+
+    model: str
+    distance: float
+    gravity: float
+    v0: float
+    offset: float
+    tau: float | None
+    impulse_response: ImpulseResponse
+    coefficients: FloatArray
+    basis: ExponentialBasis | FIRBasis
+    dc_gain: FloatArray
+    distances: FloatArray
+    gravities: FloatArray
+    velocities: FloatArray
+    std: ImpulseStd
+    time: FloatArray
+    measured: FloatArray
+    fitted: FloatArray
+    residuals: FloatArray
+    loss_mask: NDArray[np.bool_]
+    fit_percent: float
+    solver: str
+    status: str
+    iterations: int
+    t0: float
+    u_offset: FloatArray
+    reference_input: int = 0
+    hyperparameters: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def n_out(self) -> int:
+        """Number of outputs."""
+        return int(self.measured.shape[0])
+
+    @property
+    def n_in(self) -> int:
+        """Number of inputs."""
+        return int(self.coefficients.shape[1])
+
+    def to_model(self) -> LaggedActuator | ConvolutionModel:
+        """The identified plant in embodied units.
+
+        Returns
+        -------
+        LaggedActuator or ConvolutionModel
+            ``LaggedActuator(b=1, tau, g_b=gravity)`` for a SISO first-order fit,
+            otherwise ``ConvolutionModel(basis, coefficients, gravity=gravities)``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from evrctl.models import LaggedActuator
+        >>> t_u = np.arange(0.0, 6.0, 1e-3); u = 5.0 + np.sin(2 * np.pi * t_u)
+        >>> x = LaggedActuator(0.5, 0.1, 2.5).simulate(t_u, u, [0, 0, 5.0]).outputs[0]
+        >>> est = fit_impulse_response(t_u[::20], x[::20], u, t_u)
+        >>> est.to_model()
+        LaggedActuator(b=1.0, tau=0.1..., g_b=5.0...)
+        """
+        if self.model == "first_order" and self.n_out == 1 and self.n_in == 1:
+            assert self.tau is not None
+            return LaggedActuator(b=1.0, tau=self.tau, g_b=self.gravity)
+        return ConvolutionModel(self.basis, self.coefficients, gravity=self.gravities)
+
+    def summary(self) -> str:
+        """Text table of the estimates with their one-sigma uncertainties.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from evrctl.models import LaggedActuator
+        >>> t_u = np.arange(0.0, 6.0, 1e-3); u = 5.0 + np.sin(2 * np.pi * t_u)
+        >>> x = LaggedActuator(0.5, 0.1, 2.5).simulate(t_u, u, [0, 0, 5.0]).outputs[0]
+        >>> print(fit_impulse_response(t_u[::20], x[::20], u, t_u).summary())  # doctest: +ELLIPSIS
+        ImpulseEstimate (first_order, solver varpro, status optimal)
+        ...
+        """
+        s = self.std
+        rows = [
+            ("distance", self.distance, s.distance),
+            ("gravity", self.gravity, s.gravity),
+            ("v0", self.v0, s.v0),
+            ("offset", self.offset, s.offset),
+        ]
+        if self.tau is not None:
+            rows.append(("tau", self.tau, s.tau if s.tau is not None else float("nan")))
+        lines = [
+            f"ImpulseEstimate ({self.model}, solver {self.solver}, status {self.status})",
+            f"  {'quantity':<10} {'estimate':>14} {'std':>12}",
+        ]
+        lines += [f"  {n:<10} {v:>14.6g} {e:>12.3g}" for n, v, e in rows]
+        lines.append(
+            f"  fit {self.fit_percent:.2f} %, {int(self.loss_mask.sum())} frames in the loss, "
+            f"{self.iterations} iterations, basis n = {self.coefficients.shape[2]}"
+        )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary of every field.
+
+        Examples
+        --------
+        >>> import json, numpy as np
+        >>> from evrctl.models import LaggedActuator
+        >>> t_u = np.arange(0.0, 6.0, 1e-3); u = 5.0 + np.sin(2 * np.pi * t_u)
+        >>> x = LaggedActuator(0.5, 0.1, 2.5).simulate(t_u, u, [0, 0, 5.0]).outputs[0]
+        >>> d = fit_impulse_response(t_u[::20], x[::20], u, t_u).to_dict()
+        >>> len(json.dumps(d)) > 100
+        True
+        """
+        return {
+            "model": self.model,
+            "distance": self.distance,
+            "gravity": self.gravity,
+            "v0": self.v0,
+            "offset": self.offset,
+            "tau": self.tau,
+            "std": self.std.to_dict(),
+            "impulse_response": self.impulse_response.to_dict(),
+            "coefficients": self.coefficients.tolist(),
+            "basis": repr(self.basis),
+            "dc_gain": self.dc_gain.tolist(),
+            "distances": self.distances.tolist(),
+            "gravities": self.gravities.tolist(),
+            "velocities": self.velocities.tolist(),
+            "time": self.time.tolist(),
+            "measured": self.measured.tolist(),
+            "fitted": self.fitted.tolist(),
+            "residuals": self.residuals.tolist(),
+            "loss_mask": self.loss_mask.tolist(),
+            "fit_percent": self.fit_percent,
+            "solver": self.solver,
+            "status": self.status,
+            "iterations": self.iterations,
+            "t0": self.t0,
+            "u_offset": self.u_offset.tolist(),
+            "reference_input": self.reference_input,
+            "hyperparameters": dict(self.hyperparameters),
+        }
+
+    def plot(self) -> Any:
+        """Measured vs predicted ``phi``, the impulse response and the coefficients.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Examples
+        --------
+        >>> import matplotlib; matplotlib.use("Agg")
+        >>> import numpy as np
+        >>> from evrctl.models import LaggedActuator
+        >>> t_u = np.arange(0.0, 6.0, 1e-3); u = 5.0 + np.sin(2 * np.pi * t_u)
+        >>> x = LaggedActuator(0.5, 0.1, 2.5).simulate(t_u, u, [0, 0, 5.0]).outputs[0]
+        >>> fig = fit_impulse_response(t_u[::20], x[::20], u, t_u).plot()
+        >>> len(fig.axes)
+        3
+        """
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(3, 1, figsize=(7, 8))
+        ax = axes[0]
+        for i in range(self.n_out):
+            ax.plot(self.time, self.measured[i], ".", ms=3, label=f"measured phi[{i}]")
+            ax.plot(self.time, self.fitted[i], "-", label=f"predicted phi[{i}]")
+        if not self.loss_mask.all():
+            ax.axvspan(self.time[0], self.time[self.loss_mask][0], color="0.9", label="skipped")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("phi")
+        ax.set_title(f"fit {self.fit_percent:.1f} %; distance {self.distance:.4g} ± "
+                     f"{self.std.distance:.2g}")
+        ax.legend(fontsize="small")
+        ir = self.impulse_response
+        vals = ir.values if ir.is_siso else ir.values.reshape(-1, ir.time.size).T
+        axes[1].plot(ir.time, vals)
+        axes[1].set_xlabel("t (s)")
+        axes[1].set_ylabel("g(t) (embodied, DC gain 1)")
+        c = self.coefficients.reshape(-1, self.coefficients.shape[2])
+        x = self.basis.taus if isinstance(self.basis, ExponentialBasis) else self.basis.lags
+        for row in c:
+            axes[2].plot(x, row, "o-", ms=3)
+        if isinstance(self.basis, ExponentialBasis) and self.basis.n > 1:
+            axes[2].set_xscale("log")
+        axes[2].set_xlabel("time constant (s)" if isinstance(self.basis, ExponentialBasis)
+                           else "lag (s)")
+        axes[2].set_ylabel("coefficient (embodied)")
+        fig.tight_layout()
+        return fig
+
+
+# ------------------------------------------------------------------------ estimation
+
+
+def _delta(grad: FloatArray, cov: FloatArray) -> float:
+    return float(np.sqrt(max(float(grad @ cov @ grad), 0.0)))
+
+
+def _derived(
+    theta: FloatArray,
+    cov: FloatArray,
+    names: tuple[str, ...],
+    W: FloatArray,
+    u_bar: FloatArray,
+    ref: int,
+) -> dict[str, float]:
+    """Embodied quantities and their delta-method std for one output.
+
+    ``theta`` (p,) linear parameters, ``cov`` (p, p) their covariance (marginal over
+    ``tau`` where applicable), ``W`` (n_in, p) the DC-gain functionals.
+    """
+    p = theta.size
+
+    def e(name: str) -> FloatArray:
+        v = np.zeros(p)
+        if name in names:
+            v[names.index(name)] = 1.0
+        return v
+
+    dc = W @ theta
+    D = float(dc[ref])
+    if not D > 0.0:
+        raise EstimationError(
+            f"the DC gain of G/d for input {ref} is {D:.3g} <= 0: every coefficient was driven "
+            "to zero or negative, so no positive distance exists (hint: phi must increase in "
+            "the direction in which positive u accelerates the camera; flip the sign of phi "
+            "or of u, e.g. image rows grow downwards)",
+            status="nonpositive_dc_gain",
+        )
+    q = float(e("gravity") @ theta)
+    v = float(e("velocity") @ theta)
+    o = float(e("offset") @ theta)
+    gd = q + float(u_bar @ dc) if "gravity" in names else 0.0
+    grav = gd / D
+    g_grad = (e("gravity") + u_bar @ W) / D - grav * W[ref] / D if "gravity" in names else e("x")
+    return {
+        "dc": D,
+        "dc_std": _delta(W[ref], cov),
+        "distance": 1.0 / D,
+        "distance_std": _delta(-W[ref] / D**2, cov),
+        "gravity": grav,
+        "gravity_std": _delta(g_grad, cov),
+        "v0": v / D,
+        "v0_std": _delta(e("velocity") / D - (v / D) * W[ref] / D, cov),
+        "offset": o / D,
+        "offset_std": _delta(e("offset") / D - (o / D) * W[ref] / D, cov),
+    }
+
+
+def _impulse_grid(basis: ExponentialBasis | FIRBasis) -> FloatArray:
+    if isinstance(basis, FIRBasis):
+        return np.asarray(basis.lags if basis.n > 1 else np.array([0.0, basis.dt]))
+    taus = basis.taus
+    end = basis.horizon if basis.horizon is not None else 20.0 * float(taus.max())
+    return np.concatenate([[0.0], np.geomspace(float(taus.min()) / 100.0, end, 1500)])
+
+
+def _validate_choice(value: Any, name: str, allowed: tuple[Any, ...]) -> None:
+    if value not in allowed:
+        raise ArgumentError(name, None, f"{name} must be one of {allowed!r}, got {value!r}")
+
+
+def fit_impulse_response(
+    t: ArrayLike,
+    phi: ArrayLike,
+    u: ArrayLike,
+    t_u: ArrayLike | None = None,
+    *,
+    model: ModelKind = "first_order",
+    basis: ExponentialBasis | FIRBasis | None = None,
+    gravity: bool = True,
+    initial_velocity: bool = True,
+    offset: bool = True,
+    initial_state: bool | None = None,
+    nonnegative: bool = True,
+    regularization: str | float | None = None,
+    solver: str = "proxqp",
+    skip: float | None = None,
+    check: bool = True,
+    reference_input: int = 0,
+    hold: Literal["zoh", "linear"] = "zoh",
+    tau_bounds: tuple[float, float] = (1e-3, 2.0),
+    max_relative_std: float = 0.5,
+) -> ImpulseEstimate:
+    """Identify actuator, distance and gravity in embodied units (eq. (jumpingproblem)).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Frame times (s), strictly increasing.
+    phi : array_like, shape (N,) or (n_out, N)
+        Visual measurement ``X/d`` (any constant offset; NaN frames are dropped).
+    u : array_like, shape (M,) or (n_in, M)
+        Commands, held between their samples (``hold``).
+    t_u : array_like, shape (M,), optional
+        Command times (default ``t``).
+    model : {"first_order", "basis"}
+        Model structure; see the module docstring.
+    basis : ExponentialBasis or FIRBasis, optional
+        Basis of the ``"basis"`` model (default :func:`default_jump_basis` for the median
+        frame period).
+    gravity, initial_velocity, offset : bool
+        Estimate the constant bias, ``Ẋ(t0)/d`` and ``X(t0)/d`` (set ``offset=False``
+        only if ``phi`` is exactly zero at ``t0``; the issue explains why that is fragile).
+    initial_state : bool, optional
+        Estimate the actuator state at ``t0`` (one regressor, first-order model only).
+        Default True for ``"first_order"``.
+    nonnegative : bool
+        Constrain the basis coefficients to be ``>= 0`` (QP).
+    regularization : None, "tc", "dc" or float
+        Kernel prior on the basis coefficients (hyperparameters by marginal likelihood),
+        or a ridge weight relative to the mean Gram diagonal.
+    solver : str
+        ``qpsolvers`` solver for the bounded problem (reported in ``.solver``).
+    skip : float, optional
+        Seconds at the start of the frames left out of the loss (default: 0 for the
+        first-order model, the basis horizon after the first command otherwise).
+    check : bool
+        Raise :class:`~evrctl.exceptions.ExcitationError` when the predicted relative
+        std of the distance exceeds ``max_relative_std``.
+    reference_input : int
+        Input whose DC gain defines the embodied unit.
+    hold : {"zoh", "linear"}
+        Inter-sample behaviour of ``u``.
+    tau_bounds : (float, float)
+        Search interval for ``tau`` (first-order model).
+    max_relative_std : float
+        Threshold of the excitation check.
+
+    Returns
+    -------
+    ImpulseEstimate
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, NonIncreasingTimeError, ArgumentError
+        Bad input; too few frames after ``skip`` (e.g. a record shorter than the basis
+        horizon).
+    ExcitationError
+        Constant command, or the data cannot determine the distance.
+    EstimationError
+        DC gain ``<= 0`` (wrong sign convention) or the QP solver failed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from evrctl.models import LaggedActuator
+    >>> t_u = np.arange(0.0, 6.0, 1e-3); u = 5.0 + np.sin(2 * np.pi * t_u)
+    >>> x = LaggedActuator(0.5, 0.1, 2.5).simulate(t_u, u, [0, 0, 5.0]).outputs[0]
+    >>> est = fit_impulse_response(t_u[::20], 7.0 + x[::20] / 2.0, u, t_u)
+    >>> round(est.distance, 6), round(est.gravity, 6)      # 2/0.5, 2.5/0.5
+    (4.0, 5.0)
+    """
+    _validate_choice(model, "model", ("first_order", "basis"))
+    _validate_choice(hold, "hold", ("zoh", "linear"))
+    tt, yy, _ = drop_nonfinite(t, phi, x_name="phi")
+    if t_u is None:
+        tu, uu = validate_samples(t, u, t_name="t", x_name="u")
+    else:
+        tu, uu = validate_samples(t_u, u, t_name="t_u", x_name="u")
+    n_in = uu.shape[0]
+    n_out = yy.shape[0]
+    if not (isinstance(reference_input, (int, np.integer)) and 0 <= reference_input < n_in):
+        raise ArgumentError(
+            "reference_input", None, f"reference_input must be in [0, {n_in}), got "
+            f"{reference_input!r}"
+        )
+    ref = int(reference_input)
+    t0 = float(tt[0])
+    # conditioning offset (time-weighted mean of the held command)
+    if gravity and tu.size > 1:
+        w = np.diff(tu)
+        u_bar = (uu[:, :-1] * w).sum(axis=1) / w.sum()
+    else:
+        u_bar = np.zeros(n_in)
+    du = uu - u_bar[:, None]
+    spread = np.abs(du).max(axis=1)
+    scale = np.maximum(np.abs(uu).max(axis=1), 1e-300)
+    flat = spread <= 1e-9 * scale
+    if flat.any() or not np.isfinite(spread).all():
+        j = int(np.argmax(flat))
+        raise ExcitationError(
+            f"input {j} is constant (peak deviation {spread[j]:.3g}): a constant command cannot "
+            "separate the actuator gain from gravity, so the distance is undetermined (hint: "
+            "oscillate, e.g. a 1 Hz sine or excitation_signal('multisine', ...))",
+            figure=float(spread[j]),
+            threshold=float(1e-9 * scale[j]),
+        )
+    # basis / skip
+    if model == "basis":
+        if basis is None:
+            period = float(np.median(np.diff(tt))) if tt.size > 1 else 1.0 / 60.0
+            basis = default_jump_basis(period)
+        if not isinstance(basis, (ExponentialBasis, FIRBasis)):
+            raise ArgumentError("basis", None, f"basis must be an ExponentialBasis or "
+                                f"FIRBasis, got {type(basis).__name__}")
+        horizon = basis.horizon
+        if horizon is None:
+            assert isinstance(basis, ExponentialBasis)
+            horizon = 5.0 * float(basis.taus.max())
+        if skip is None:
+            skip = max(0.0, float(tu[0]) + float(horizon) - t0)
+        use_state = False if initial_state is None else bool(initial_state)
+        if use_state:
+            raise ArgumentError(
+                "initial_state", None, "initial_state=True is only available for "
+                "model='first_order'; use skip for the basis model"
+            )
+    else:
+        if skip is None:
+            skip = 0.0
+        use_state = True if initial_state is None else bool(initial_state)
+    skip = float(skip)
+    if not np.isfinite(skip) or skip < 0:
+        raise ArgumentError("skip", None, f"skip must be a finite number >= 0, got {skip!r}")
+    loss = tt >= t0 + skip - 1e-12
+    n_loss = int(loss.sum())
+    if model == "basis":
+        assert basis is not None
+        n_par = int(offset) + int(initial_velocity) + int(gravity) + n_in * basis.n
+    else:
+        n_par = int(offset) + int(initial_velocity) + int(gravity) + n_in + int(use_state) + 1
+    if n_loss < n_par + 2:
+        span = float(tt[-1] - tt[0])
+        raise ArgumentError(
+            "t",
+            None,
+            f"only {n_loss} frames remain in the loss after skipping {skip:g} s of a "
+            f"{span:g} s record; {n_par + 2} are needed for {n_par} parameters (hint: the "
+            "basis model needs a record longer than its horizon after the first command; "
+            "record longer, pass a smaller skip, or use a basis with a shorter horizon)",
+        )
+    if model == "first_order":
+        lo, hi = float(tau_bounds[0]), float(tau_bounds[1])
+        if not (0 < lo < hi and np.isfinite(hi)):
+            raise ArgumentError("tau_bounds", None, f"tau_bounds must satisfy 0 < lo < hi, "
+                                f"got {tau_bounds!r}")
+        sol = first_order_fit(
+            tt, yy, tu, du, t0=t0, loss=loss, offset=offset, velocity=initial_velocity,
+            gravity=gravity, initial_state=use_state, tau_bounds=(lo, hi), hold=hold,
+        )
+        names = sol.names
+        p = len(names)
+        n_poly = int(offset) + int(initial_velocity) + int(gravity)
+        W = np.zeros((n_in, p))
+        W[np.arange(n_in), n_poly + np.arange(n_in)] = 1.0
+        tau_idx = n_out * p
+        derived = []
+        for k in range(n_out):
+            blk = slice(k * p, (k + 1) * p)
+            derived.append(_derived(sol.theta[k], sol.cov[blk, blk], names, W, u_bar, ref))
+        tau: float | None = sol.tau
+        tau_std: float | None = float(np.sqrt(max(sol.cov[tau_idx, tau_idx], 0.0)))
+        used_basis: ExponentialBasis | FIRBasis = ExponentialBasis([sol.tau])
+        raw_coef = sol.theta[:, n_poly : n_poly + n_in][:, :, None]
+        fitted = sol.fitted
+        solver_name, status, iters = "varpro", sol.status, sol.evaluations
+        hyper: dict[str, float] = {}
+    else:
+        assert basis is not None
+        A_all, names, n_poly = basis_design(
+            tt, tu, du, basis, t0=t0, offset=offset, velocity=initial_velocity,
+            gravity=gravity, hold=hold,
+        )
+        bsol = basis_fit(
+            A_all, names, n_poly, n_in, basis.n, yy, loss, nonnegative=nonnegative,
+            regularization=regularization, solver=solver,
+        )
+        p = len(names)
+        W = np.zeros((n_in, p))
+        for j in range(n_in):
+            W[j, n_poly + j * basis.n : n_poly + (j + 1) * basis.n] = basis.dc_gains()
+        derived = [_derived(bsol.theta[k], bsol.cov[k], names, W, u_bar, ref)
+                   for k in range(n_out)]
+        tau, tau_std = None, None
+        used_basis = basis
+        raw_coef = bsol.theta[:, n_poly:].reshape(n_out, n_in, basis.n)
+        fitted = bsol.fitted
+        solver_name, status, iters = bsol.solver, bsol.status, bsol.iterations
+        hyper = bsol.hyper
+    d0 = derived[0]
+    rel = d0["distance_std"] / d0["distance"]
+    if check and not rel <= max_relative_std:
+        raise ExcitationError(
+            f"the data determine the distance only to a relative std of {rel:.3g} (threshold "
+            f"{max_relative_std:g}): the excitation does not pin the DC gain of the actuator "
+            "(hint: excite lower frequencies, e.g. excitation_signal('multisine', ...), use "
+            "model='first_order' or a regularised basis, or pass check=False)",
+            figure=float(rel),
+            threshold=float(max_relative_std),
+        )
+    dcs = np.array([[float(v) for v in (W @ (sol.theta[k] if model == "first_order"
+                                             else bsol.theta[k]))] for k in range(n_out)])
+    emb = raw_coef / dcs[:, ref][:, None, None]
+    residuals = yy - fitted
+    r = residuals[:, loss]
+    y_l = yy[:, loss]
+    denom = float(np.linalg.norm(y_l - y_l.mean(axis=1, keepdims=True)))
+    fit_percent = 100.0 * (1.0 - float(np.linalg.norm(r)) / denom) if denom > 0 else 0.0
+    grid = _impulse_grid(used_basis)
+    conv = ConvolutionModel(used_basis, emb)
+    vals = np.asarray(conv.impulse_response(grid), dtype=np.float64)
+    trap = np.sum((vals[..., 1:] + vals[..., :-1]) * np.diff(grid), axis=-1) / 2.0
+    norm = trap[:, ref][:, None, None]
+    vals = vals / np.where(norm > 0, norm, 1.0)
+    ir = ImpulseResponse(grid, vals[0, 0] if (n_out == 1 and n_in == 1) else vals)
+    std = ImpulseStd(
+        distance=d0["distance_std"],
+        gravity=d0["gravity_std"],
+        v0=d0["v0_std"],
+        offset=d0["offset_std"],
+        tau=tau_std,
+        dc_gain=d0["dc_std"],
+    )
+    return ImpulseEstimate(
+        model=model,
+        distance=d0["distance"],
+        gravity=d0["gravity"],
+        v0=d0["v0"],
+        offset=d0["offset"],
+        tau=tau,
+        impulse_response=ir,
+        coefficients=np.ascontiguousarray(emb),
+        basis=used_basis,
+        dc_gain=dcs,
+        distances=np.array([d["distance"] for d in derived]),
+        gravities=np.array([d["gravity"] for d in derived]),
+        velocities=np.array([d["v0"] for d in derived]),
+        std=std,
+        time=tt,
+        measured=yy,
+        fitted=fitted,
+        residuals=residuals,
+        loss_mask=loss,
+        fit_percent=fit_percent,
+        solver=solver_name,
+        status=status,
+        iterations=iters,
+        t0=t0,
+        u_offset=u_bar,
+        reference_input=ref,
+        hyperparameters=hyper,
+    )
