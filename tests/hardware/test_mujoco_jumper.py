@@ -271,3 +271,68 @@ def test_image_and_projected_rows_agree() -> None:
             else:
                 n_moving += 1
         assert n_still >= 10 and n_moving >= 55
+
+
+def _min_variation_push(tau: float, b: float, v_end: float, s_end: float,
+                        n: int = 250, dt: float = 1e-3) -> np.ndarray:
+    """Embodied push of minimum total variation reaching (v_end, s_end) after n steps."""
+    e = math.exp(-dt / tau)
+    # response of (velocity, displacement) at the end to a unit command at step j
+    a = 0.0
+    acts = np.zeros(n)
+    for k in range(n):  # activation after a unit impulse command at step 0
+        acts[k] = a
+        a = e * a + (1 - e) * (1.0 if k == 0 else 0.0)
+    resp = np.zeros((2, n))
+    for j in range(n):
+        act = np.zeros(n)
+        act[j:] = acts[: n - j]
+        resp[0, j] = b * act.sum() * dt
+        resp[1, j] = b * (act * (n - np.arange(n) - 0.5)).sum() * dt * dt
+    d = np.diff(np.eye(n), axis=0)
+    eq = np.vstack([resp, np.eye(n)[[0, n - 1]]])
+    kkt = np.block([[2 * d.T @ d, eq.T], [eq, np.zeros((4, 4))]])
+    rhs = np.concatenate([np.zeros(n), [v_end, s_end, 0.0, 0.0]])
+    return np.linalg.solve(kkt, rhs)[:n]
+
+
+@pytest.mark.parametrize("kw", [{"distance": 2.0}, {"distance": 3.0}, {"distance": 4.0},
+                                {"tau": 0.05}, {"gain": 0.5}, {"gravity": 4.905}])
+def test_truth_informed_jump_lands_on_the_line(kw: dict) -> None:
+    """With the true b, tau, g and geometry, the paper's launch lands within 1.5 %.
+
+    Checks that the plant is physically consistent: projectile motion from the end of
+    the push, the 20 degree stop, no spin and no leg bounce in flight. The planner knows
+    what a task must estimate: the camera's forward shift while tilting and pushing, and
+    the ~2 % speed lost when the body drags its 0.202 kg legs off the ground.
+    """
+    distance = kw.get("distance", 3.0)
+    gravity = kw.get("gravity", 9.81)
+    tau = kw.get("tau", 0.1)
+    gain = kw.get("gain", 1.0)
+    plant = MujocoJumper(distance=distance, gravity=gravity, tau=tau, gain=gain)
+    obs = plant.reset()
+    b = 2 * gain / 10.0
+    hold = math.cos(TILT) * gravity / b
+    plant.set_tilt(TILT)
+    for _ in range(1000):
+        obs = plant.step(0.0)
+    for k in range(800):  # load the legs to just under the weight, still on the stop
+        obs = plant.step(0.995 * hold * min(1.0, k / 500))
+    s_end = 0.49
+    flight = distance - obs.truth["body_position"][0] - s_end * math.sin(TILT)
+    t_land = math.sqrt(2 * flight / (gravity * math.tan(TILT)))
+    v_launch = flight / (t_land * math.sin(TILT)) * (10.202 / 10.0)
+    push = _min_variation_push(tau, b, v_launch, s_end) + hold
+    assert push.min() >= 0.0
+    for uk in push:
+        obs = plant.step(float(uk))
+    plant.set_legs_enabled(False)
+    for _ in range(6000):
+        obs = plant.step(0.0)
+        if obs.truth["flight"] is not None:
+            break
+    f = obs.truth["flight"]
+    assert f is not None and f.landed_on_platform
+    assert abs(f.aim_error) < 0.015
+    assert obs.truth["body_pitch"] == pytest.approx(TILT, abs=math.radians(3.0))
