@@ -197,3 +197,119 @@ def test_sampled_array_and_double_integrator() -> None:
     assert p_arr.end_velocity == pytest.approx(20.0, rel=1e-6)
     with pytest.raises(ArgumentError, match="whole number"):
         plan_jump(lag, 20.0, 0.5, duration=0.2505)
+
+
+def _end_velocity(model, plan: JumpPlan) -> float:  # type: ignore[no-untyped-def]
+    res = model.simulate(plan.t, plan.u)
+    return float(res.state("v[0]")[-1]) if "v[0]" in res.state_labels else float(res.state("v")[-1])
+
+
+def test_plans_on_every_model_execute_exactly() -> None:
+    from evrctl.models import (
+        ConvolutionModel,
+        DoubleIntegrator,
+        ExponentialBasis,
+        FIRBasis,
+        LaggedActuator,
+    )
+
+    models = [
+        LaggedActuator(b=0.2, tau=0.1),
+        DoubleIntegrator(b=0.5),
+        ConvolutionModel(ExponentialBasis([0.02, 0.1, 0.3]), [0.1, 0.5, 0.4]),
+        ConvolutionModel(FIRBasis(40, DT), np.full(40, 1.0 / 40)),
+    ]
+    for model in models:
+        plan = plan_jump(model, 20.0, 0.6)
+        v_end = _end_velocity(model, plan)
+        assert v_end == pytest.approx(20.0, rel=1e-6), model
+        assert plan.velocity[-1] == pytest.approx(20.0, rel=1e-9)
+
+
+def test_truncated_exponential_basis_and_sampled_response() -> None:
+    from evrctl.models import ConvolutionModel, ExponentialBasis, ImpulseResponse
+
+    trunc = ConvolutionModel(ExponentialBasis([0.05, 0.3], horizon=0.1), [0.4, 0.6])
+    exact = response_integrals(trunc, 250, DT)
+    quad = response_integrals(lambda t: trunc.impulse_response_siso(t), 250, DT)
+    for a, b in zip(exact, quad, strict=True):
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-14)
+    # a piecewise-linear ImpulseResponse on a 2.5 ms grid (not aligned with the plan grid)
+    tk = np.arange(0.0, 0.6, 2.5e-3)
+    ir = ImpulseResponse(tk, lag(tk))
+    g1, g2, g3 = response_integrals(ir, 250, DT)
+    fine = np.linspace(0.0, 0.25, 250001)
+    gf = np.interp(fine, tk, lag(tk))
+    h = fine[1] - fine[0]
+    # reference: trapezoid on a 1 us grid of the same piecewise-linear function
+    ref1 = np.sum(0.5 * (gf[1:] + gf[:-1])) * h
+    ref2 = np.sum(0.5 * ((0.25 - fine[1:]) * gf[1:] + (0.25 - fine[:-1]) * gf[:-1])) * h
+    assert g1[-1] == pytest.approx(ref1, rel=1e-8)
+    assert g2[-1] == pytest.approx(ref2, rel=1e-7)
+    assert g3[-1] > 0
+
+
+def test_impulse_estimate_duck_typing() -> None:
+    from evrctl.models import LaggedActuator
+
+    class Estimate:
+        distance = 15.0
+        gravity = 49.05
+
+        def to_model(self) -> LaggedActuator:
+            return LaggedActuator(b=1.0, tau=0.1)
+
+    plan = plan_jump(Estimate(), 33.83, 0.625)
+    ref = plan_jump(lag, 33.83, 0.625)
+    assert np.allclose(plan.u, ref.u, rtol=0, atol=1e-9 * ref.u.max())
+
+
+def test_total_variation_matches_independent_lp() -> None:
+    from scipy.optimize import linprog
+
+    v, d = 33.83, 0.625
+    plan = plan_jump(lag, v, d, objective="total_variation")
+    n = 250
+    _, g2, g3 = response_integrals(lag, n, DT)
+    k = np.arange(n)
+    wv = np.zeros(n + 1)
+    wp = np.zeros(n + 1)
+    wv[:n] = g2[n - k] - g2[n - k - 1]
+    wp[:n] = g3[n - k] - g3[n - k - 1]
+    # variables [u_0..u_n, s_0..s_{n-1}], min sum s, |u_{k+1} - u_k| <= s_k
+    nu = n + 1
+    c = np.concatenate([np.zeros(nu), np.ones(n)])
+    Dm = np.zeros((n, nu))
+    Dm[k, k] = -1.0
+    Dm[k, k + 1] = 1.0
+    A_ub = np.block([[Dm, -np.eye(n)], [-Dm, -np.eye(n)]])
+    A_eq = np.vstack([np.concatenate([wv, np.zeros(n)]), np.concatenate([wp, np.zeros(n)])])
+    bounds = [(0.0, 0.0)] + [(0.0, None)] * (n - 1) + [(0.0, 0.0)] + [(0.0, None)] * n
+    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(2 * n), A_eq=A_eq, b_eq=[v, d], bounds=bounds)
+    assert res.status == 0
+    assert plan.objective_value == pytest.approx(res.fun, rel=1e-6)
+
+
+def test_bounded_plan_respects_u_max_and_matches_unbounded_when_inactive() -> None:
+    free = plan_jump(lag, 20.0, 0.6)
+    bounded = plan_jump(lag, 20.0, 0.6, u_max=0.8 * free.u.max())
+    assert bounded.u.max() <= 0.8 * free.u.max() * (1 + 1e-9)
+    assert bounded.end_velocity == pytest.approx(20.0, rel=1e-6)
+    assert bounded.objective_value >= free.objective_value
+    loose = plan_jump(lag, 20.0, 0.6, u_max=2.0 * free.u.max())
+    assert loose.solver == "pdas"
+    assert np.allclose(loose.u, free.u)
+
+
+def test_plan_plot_and_command() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plan = plan_jump(lag, 20.0, 0.6)
+    fig = plan.plot()
+    assert len(fig.axes) == 4
+    plt.close(fig)
+    bias = math.cos(math.radians(20.0)) * 49.05
+    assert np.allclose(plan.command(bias) - plan.u, bias)
