@@ -1,0 +1,708 @@
+"""Uncalibrated touching: measure a target and the body in embodied units, on any plant.
+
+The paper's procedure (Results, "Uncalibrated Touching"; Methods): the robot oscillates
+open loop, estimates the target's width ``d/b`` and its distance in the embodied unit
+of its own action with the unbiased estimator, eq. (embodieddoubleintestunbiased),
+approaches at a constant safe embodied speed with a PD on the embodied position
+``x/b = Phi_W d/b`` (b cancels in the closed loop, eq. (bcancelsdoubleint)) while
+centring the target, and detects contact from vision (the distance stops decreasing)
+or the plant's contact flag. The camera-to-target distance while pushing against the
+target is the body's extent in that direction, in embodied units.
+
+Improvements over the paper's pipeline (the levers its Discussion names): the whole
+measurement phase is fitted in batch (not the last 3 s window), the regressor models
+the adapter's acceleration emulation and a first-order velocity loop of estimated
+time constant (see :mod:`evrctl.tasks._common`), and the oscillation is extended while
+the estimate's 1-sigma is above a target (adaptive excitation). The body extent is the
+median camera-to-target distance over the frames after contact (robust to noise,
+where the paper takes the minimum).
+
+Only frames (``obs.phi``, ``obs.features["center"]``, ``obs.lost``,
+``obs.frame_time``), ``obs.contact`` and the task's own commands are read;
+``obs.truth`` never.
+
+Examples
+--------
+>>> from evrctl.hardware.rover import Rover
+>>> res = touch(Rover(b=2.0, distance=1.5, seed=0), seed=0)
+>>> res.status
+'ok'
+>>> round(res.target_width * 2.0, 3), round(res.body_extent * 2.0, 3)   # metres = x b
+(0.15, 0.049)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evrctl.exceptions import ArgumentError, EvrError
+from evrctl.hardware.base import Plant
+from evrctl.tasks._common import (
+    PAPER_AMPLITUDE,
+    PAPER_DURATION,
+    PAPER_PERIOD,
+    ApproachOptions,
+    BatchFit,
+    Driver,
+    MeasureOptions,
+    Recorder,
+    TaskAbort,
+    approach,
+    check_positive,
+    list_json,
+    measure,
+    nan_to_none,
+    paper_excitation,
+    progress_bar,
+    sliding_estimates,
+)
+
+__all__ = [
+    "Timeline",
+    "TouchResult",
+    "add_cli_arguments",
+    "measure_body",
+    "run_cli",
+    "touch",
+]
+
+FloatArray = NDArray[np.float64]
+ContactMode = Literal["either", "sensor", "vision"]
+
+#: Status values of :class:`TouchResult` (and :class:`~evrctl.tasks.clear.ClearResult`).
+STATUSES = ("ok", "target_lost", "frames_dropped", "not_exciting", "no_contact",
+            "plant_error", "error")
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """Everything a task saw and did (for plots).
+
+    Attributes
+    ----------
+    t : ndarray
+        Control-step times (s), shape ``(N,)``.
+    u : ndarray
+        Commands issued, shape ``(2, N)`` (forward, lateral).
+    phase : tuple of str
+        Phase of each step (``"measure"``, ``"approach"``, ``"contact"``, ``"pass"``,
+        ``"stop"``).
+    frame_t, phi, center : ndarray
+        Usable frames: exposure time, ``Phi_W``, horizontal centre offset.
+    distance, setpoint : ndarray
+        Embodied camera-to-plane distance at each frame and the approach set-point
+        (NaN during the measurement phase).
+    frame_phase : tuple of str
+        Phase of each frame.
+    window : Mapping[str, ndarray]
+        The paper's 3 s sliding-window estimates over the measurement phase: ``t``,
+        ``d_over_b``, ``distance``, ``velocity``.
+    """
+
+    t: FloatArray
+    u: FloatArray
+    phase: tuple[str, ...]
+    frame_t: FloatArray
+    phi: FloatArray
+    center: FloatArray
+    distance: FloatArray
+    setpoint: FloatArray
+    frame_phase: tuple[str, ...]
+    window: Mapping[str, FloatArray] = field(default_factory=dict)
+
+    @classmethod
+    def from_recorder(cls, rec: Recorder, window: Mapping[str, FloatArray]) -> Timeline:
+        """Freeze a recorder."""
+        u = np.asarray(rec.u, dtype=np.float64).reshape(-1, 2).T
+        return cls(
+            t=np.asarray(rec.t, dtype=np.float64), u=u, phase=tuple(rec.phase),
+            frame_t=np.asarray(rec.frame_t, dtype=np.float64),
+            phi=np.asarray(rec.phi, dtype=np.float64),
+            center=np.asarray(rec.center, dtype=np.float64),
+            distance=np.asarray(rec.distance, dtype=np.float64),
+            setpoint=np.asarray(rec.setpoint, dtype=np.float64),
+            frame_phase=tuple(rec.frame_phase), window=dict(window),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary (NaN as ``None``)."""
+        return {
+            "t": list_json(self.t), "u": [list_json(r) for r in self.u],
+            "phase": list(self.phase), "frame_t": list_json(self.frame_t),
+            "phi": list_json(self.phi), "center": list_json(self.center),
+            "distance": list_json(self.distance), "setpoint": list_json(self.setpoint),
+            "frame_phase": list(self.frame_phase),
+            "window": {k: list_json(v) for k, v in self.window.items()},
+        }
+
+
+@dataclass(frozen=True)
+class TouchResult:
+    """Outcome of :func:`touch` (all lengths in embodied units of the forward command).
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` or why the task stopped early: ``"target_lost"``,
+        ``"frames_dropped"``, ``"not_exciting"``, ``"no_contact"``, ``"plant_error"``.
+    message : str
+        Human explanation.
+    target_width, target_width_std : float
+        ``d/b``: the target's width (the characteristic scale of vision) and 1-sigma.
+    initial_distance, initial_distance_std : float
+        Camera-to-target distance at the first frame, ``x(0)/b``.
+    body_extent, body_extent_std : float
+        Camera-to-target distance while pushing against the target: the body's extent
+        ahead of the camera in the approach direction (NaN without contact).
+    contact_time : float
+        Plant time of the detected contact (s).
+    contact_by : str
+        ``"sensor"`` (the plant's contact flag) or ``"vision"`` (distance stalled).
+    contact_speed : float
+        Measured approach speed in the second before contact (embodied units/s).
+    approach_speed : float
+        Commanded safe contact speed (embodied units/s).
+    excitation_time : float
+        Duration of the oscillation actually run (s; longer than asked when the
+        adaptive excitation extended it).
+    actuator_lag, actuator_lag_std : float
+        Estimated velocity-loop time constant (s).
+    residual_rms : float
+        RMS residual of the batch fit (``Phi_W`` units).
+    n_frames : int
+        Frames used by the batch fit.
+    direction : str or None
+        Label of the approach direction (set by :func:`measure_body`).
+    timeline : Timeline
+        Full record for plots.
+    """
+
+    status: str
+    message: str
+    target_width: float
+    target_width_std: float
+    initial_distance: float
+    initial_distance_std: float
+    body_extent: float
+    body_extent_std: float
+    contact_time: float
+    contact_by: str
+    contact_speed: float
+    approach_speed: float
+    excitation_time: float
+    actuator_lag: float
+    actuator_lag_std: float
+    residual_rms: float
+    n_frames: int
+    direction: str | None
+    timeline: Timeline
+
+    @property
+    def ok(self) -> bool:
+        """Whether the touch completed."""
+        return self.status == "ok"
+
+    def summary(self) -> str:
+        """Text table of the estimates with 1-sigma."""
+        rows = [
+            ("status", self.status, ""),
+            ("target width d/b", _fmt(self.target_width), _fmt(self.target_width_std)),
+            ("initial distance x0/b", _fmt(self.initial_distance),
+             _fmt(self.initial_distance_std)),
+            ("body extent", _fmt(self.body_extent), _fmt(self.body_extent_std)),
+            ("contact", f"{self.contact_by or '-'} at {_fmt(self.contact_time)} s", ""),
+            ("approach speed (cmd / meas.)",
+             f"{_fmt(self.approach_speed)} / {_fmt(self.contact_speed)}", ""),
+            ("excitation time (s)", _fmt(self.excitation_time), ""),
+            ("actuator lag (s)", _fmt(self.actuator_lag), _fmt(self.actuator_lag_std)),
+        ]
+        out = ["TouchResult" + (f" ({self.direction})" if self.direction else ""),
+               f"{'quantity':<30}{'estimate':>22}{'1-sigma':>12}"]
+        out += [f"{a:<30}{b:>22}{c:>12}" for a, b, c in rows]
+        if self.message:
+            out.append(self.message)
+        return "\n".join(out)
+
+    def to_dict(self, *, timeline: bool = False) -> dict[str, Any]:
+        """JSON-safe dictionary (schema ``evrctl.touch/1``; see :func:`run_cli`)."""
+        d: dict[str, Any] = {
+            "schema": "evrctl.touch/1",
+            "status": self.status,
+            "message": self.message,
+            "direction": self.direction,
+            "estimates": {
+                "target_width": _est(self.target_width, self.target_width_std),
+                "initial_distance": _est(self.initial_distance, self.initial_distance_std),
+                "body_extent": _est(self.body_extent, self.body_extent_std),
+                "actuator_lag": _est(self.actuator_lag, self.actuator_lag_std),
+            },
+            "contact": {"time": nan_to_none(self.contact_time), "by": self.contact_by or None,
+                        "speed": nan_to_none(self.contact_speed),
+                        "commanded_speed": nan_to_none(self.approach_speed)},
+            "excitation_time": nan_to_none(self.excitation_time),
+            "residual_rms": nan_to_none(self.residual_rms),
+            "n_frames": int(self.n_frames),
+        }
+        if timeline:
+            d["timeline"] = self.timeline.to_dict()
+        return d
+
+    def plot(self, truth: Mapping[str, float] | None = None) -> Any:
+        """The paper's measurement-phase and approach figures in one matplotlib Figure.
+
+        Parameters
+        ----------
+        truth : Mapping, optional
+            Ground truth in embodied units (``target_width``, ``body_extent``) drawn
+            as dashed lines, for evaluation.
+        """
+        return plot_timeline(self.timeline, title="touch", truth=truth,
+                             extent=self.body_extent)
+
+
+def _fmt(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{x:.5g}"
+
+
+def _est(v: float, s: float) -> dict[str, float | None]:
+    return {"value": nan_to_none(v), "std": nan_to_none(s)}
+
+
+def plot_timeline(tl: Timeline, *, title: str, truth: Mapping[str, float] | None = None,
+                  extent: float = math.nan) -> Any:
+    """Measurement phase (left: width, distance, velocity, u, Phi_W) and approach (right)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(5, 2, figsize=(11, 10), sharex="col")
+    w = tl.window
+    meas = np.asarray([p == "measure" for p in tl.frame_phase], dtype=bool)
+    umeas = np.asarray([p == "measure" for p in tl.phase], dtype=bool)
+    truth = truth or {}
+    if "t" in w and len(w["t"]):
+        axes[0, 0].plot(w["t"], w["d_over_b"], label="3 s window")
+        axes[1, 0].plot(w["t"], w["distance"])
+        axes[2, 0].plot(w["t"], w["velocity"])
+    if "target_width" in truth:
+        axes[0, 0].axhline(truth["target_width"], ls="--", c="k", label="truth")
+    axes[0, 0].set_ylabel("width d/b")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    axes[1, 0].set_ylabel("distance x/b")
+    axes[2, 0].set_ylabel("velocity v/b")
+    axes[3, 0].plot(tl.t[umeas], tl.u[0, umeas])
+    axes[3, 0].set_ylabel("u")
+    axes[4, 0].plot(tl.frame_t[meas], tl.phi[meas], ".", ms=2)
+    axes[4, 0].set_ylabel("Phi_W")
+    axes[4, 0].set_xlabel("t (s)")
+    axes[0, 0].set_title(f"{title}: measurement phase")
+    app = ~meas
+    uapp = ~umeas
+    axes[0, 1].plot(tl.frame_t[app], tl.distance[app], label="distance")
+    axes[0, 1].plot(tl.frame_t[app], tl.setpoint[app], "--", label="set-point")
+    if math.isfinite(extent):
+        axes[0, 1].axhline(extent, c="r", lw=0.8, label="body extent")
+    if "body_extent" in truth:
+        axes[0, 1].axhline(truth["body_extent"], ls=":", c="k", label="truth")
+    axes[0, 1].set_ylabel("distance x/b")
+    axes[0, 1].legend(loc="best", fontsize=8)
+    axes[0, 1].set_title(f"{title}: approach")
+    axes[1, 1].plot(tl.frame_t[app], tl.center[app] * tl.distance[app])
+    axes[1, 1].set_ylabel("lateral x/b")
+    axes[2, 1].plot(tl.t[uapp], tl.u[0, uapp], label="forward")
+    axes[2, 1].plot(tl.t[uapp], tl.u[1, uapp], label="lateral")
+    axes[2, 1].set_ylabel("u")
+    axes[2, 1].legend(loc="best", fontsize=8)
+    axes[3, 1].plot(tl.frame_t[app], tl.phi[app], ".", ms=2)
+    axes[3, 1].set_ylabel("Phi_W")
+    ph = tl.phase
+    codes = {"measure": 0, "approach": 1, "contact": 2, "pass": 3, "stop": 4}
+    axes[4, 1].step(tl.t, [codes.get(p, 5) for p in ph], where="post")
+    axes[4, 1].set_yticks(list(codes.values()), list(codes.keys()))
+    axes[4, 1].set_xlabel("t (s)")
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------- the task
+def _leak_of(plant: Plant, leak: float | None) -> float:
+    if leak is not None:
+        return check_positive("leak", leak, allow_zero=True)
+    val = getattr(plant, "leak", 0.0)
+    try:
+        x = float(val)
+    except (TypeError, ValueError):
+        return 0.0
+    return x if math.isfinite(x) and x >= 0 else 0.0
+
+
+def _excitation(excitation: Callable[[float], float] | None, amplitude: float | None,
+                period: float) -> Callable[[float], float]:
+    if excitation is not None:
+        if not callable(excitation):
+            raise ArgumentError("excitation", None, "excitation must be a callable u(t)")
+        return excitation
+    a = PAPER_AMPLITUDE if amplitude is None else float(amplitude)
+    if not math.isfinite(a):
+        raise ArgumentError("amplitude", None, f"amplitude must be finite, got {amplitude}")
+    return paper_excitation(a, period)
+
+
+def touch(
+    plant: Plant,
+    *,
+    seed: int | None = None,
+    excitation: Callable[[float], float] | None = None,
+    amplitude: float | None = None,
+    period: float = PAPER_PERIOD,
+    excitation_time: float = PAPER_DURATION,
+    max_excitation_time: float = 22.0,
+    target_std: float = 0.002,
+    approach_speed: float = 0.3,
+    kp: float = 1.0,
+    kd: float = 2.5,
+    derivative_filter: float = 0.15,
+    contact: ContactMode = "either",
+    lateral_sign: float = 1.0,
+    leak: float | None = None,
+    actuator_lag: float | None = None,
+    window: float = 3.0,
+    stall_time: float = 1.0,
+    dwell: float = 0.5,
+    max_blind: float = 0.5,
+    reset: bool = True,
+    direction: str | None = None,
+    progress: bool = False,
+) -> TouchResult:
+    """Touch the target ahead, measuring it and the body in embodied units.
+
+    Parameters
+    ----------
+    plant : Plant
+        Any plant whose ``phi`` is ``Z/d`` of a planar target (e.g.
+        :class:`~evrctl.hardware.rover.Rover`); ``u[0]`` accelerates along the optical
+        axis (either sign: the estimate's sign decides the approach direction),
+        ``u[1]`` laterally.
+    seed : int, optional
+        Passed to ``plant.reset`` (reproducible runs).
+    excitation : callable, optional
+        Open-loop forward command ``u(t)`` of the measurement phase; default the
+        paper's ``A cos(2 pi t / period)`` with ``A = 0.25 (2 pi / 3)^2``.
+    amplitude, period : float
+        Amplitude and period of the default excitation.
+    excitation_time : float
+        Oscillation duration (s; the paper's 10 s).
+    max_excitation_time : float
+        Adaptive excitation: while the relative 1-sigma of ``d/b`` exceeds
+        ``target_std`` the oscillation continues one ``period`` at a time up to this.
+    target_std : float
+        Relative 1-sigma of ``d/b`` at which the measurement phase may stop.
+    approach_speed : float
+        Safe contact speed in embodied units/s (the paper's 0.3; see
+        :func:`evrctl.synthesis.contact.safe_contact_speed`).
+    kp, kd, derivative_filter : float
+        The approach PD (the paper's 1, 2.5, 0.15 s).
+    contact : {"either", "sensor", "vision"}
+        Contact detection: the plant's contact flag, vision (the distance stops
+        decreasing for ``stall_time``), or whichever comes first.
+    lateral_sign : float
+        ``+1`` when ``u[1] > 0`` moves the camera so that ``features["center"]``
+        decreases (the Rover's convention), ``-1`` for the opposite.
+    leak : float, optional
+        Leak rate (1/s) of the plant's acceleration emulation; default the plant's
+        ``leak`` attribute (the Rover and the RoboMaster adapter expose it), else 0.
+    actuator_lag : float, optional
+        Velocity-loop time constant (s) if known; default estimated.
+    window : float
+        Sliding window of the timeline's estimates (s; the paper's 3 s).
+    stall_time, dwell : float
+        Vision contact window and the pushing time after contact over which the
+        extent is measured (s).
+    max_blind : float
+        The task stops (zero command) when no usable frame arrives for this long (s).
+    reset : bool
+        Call ``plant.reset(seed)`` first (default); ``False`` continues from the
+        plant's current state, which must be at rest.
+    direction : str, optional
+        Label stored in the result.
+    progress : bool
+        Show a tqdm progress bar on stderr.
+
+    Returns
+    -------
+    TouchResult
+        Never raises for a failed run: the status says why it stopped (zero command
+        sent).
+
+    Raises
+    ------
+    ArgumentError
+        Invalid options.
+
+    Examples
+    --------
+    >>> from evrctl.hardware.rover import Rover
+    >>> res = touch(Rover(b=0.5, distance=0.75, approach="left", seed=3), seed=3)
+    >>> res.status, round(res.target_width * 0.5, 3), round(res.body_extent * 0.5, 4)
+    ('ok', 0.15, 0.0755)
+    """
+    for name, val in (("period", period), ("excitation_time", excitation_time),
+                      ("approach_speed", approach_speed), ("kp", kp), ("kd", kd),
+                      ("window", window), ("stall_time", stall_time), ("dwell", dwell),
+                      ("max_blind", max_blind), ("target_std", target_std),
+                      ("max_excitation_time", max_excitation_time)):
+        check_positive(name, val)
+    check_positive("derivative_filter", derivative_filter, allow_zero=True)
+    if actuator_lag is not None:
+        check_positive("actuator_lag", actuator_lag, allow_zero=True)
+    if contact not in ("either", "sensor", "vision"):
+        raise ArgumentError("contact", None,
+                            f"contact must be 'either', 'sensor' or 'vision', got {contact!r}")
+    if lateral_sign not in (1.0, -1.0, 1, -1):
+        raise ArgumentError("lateral_sign", None, "lateral_sign must be +1 or -1")
+    exc_fn = _excitation(excitation, amplitude, period)
+    lk = _leak_of(plant, leak)
+    bar = progress_bar(progress, excitation_time + 20.0, "touch")
+    drv = Driver(plant, leak=lk, max_blind=max_blind, progress=bar)
+    mopts = MeasureOptions(exc_fn, excitation_time, period, max(max_excitation_time,
+                                                                 excitation_time),
+                           target_std, actuator_lag)
+    aopts = ApproachOptions(approach_speed, 0.0, kp, kd, derivative_filter, float(lateral_sign),
+                            contact, stall_time, dwell, extra_time=5.0)
+    fit: BatchFit | None = None
+    status, message = "ok", ""
+    ext = sem = ct = cspeed = math.nan
+    cby = ""
+    try:
+        if reset:
+            drv.start(seed)
+        fit = measure(drv, mopts)
+        out = approach(drv, fit, aopts)
+        ct, cby, cspeed = out.contact_time, out.contact_by, out.speed
+        if out.reason == "contact":
+            ext, sem = out.extent, out.extent_sem
+            message = (f"contact ({out.contact_by}) at t = {out.contact_time:.2f} s; "
+                       f"body extent {ext:.4g} embodied units")
+        else:
+            status = "no_contact"
+            message = (f"no contact detected by the end of the approach (last distance "
+                       f"{out.last_distance:.3g} embodied units)")
+    except TaskAbort as exc:
+        status, message = exc.status, exc.message
+    except EvrError as exc:
+        status, message = "plant_error", f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # a robot loop must end safely, never with a traceback
+        status, message = "error", f"{type(exc).__name__}: {exc}"
+    finally:
+        drv.stop()
+        if bar is not None:
+            bar.close()
+    return _result(drv, fit, status, message, ext, sem, ct, cby, cspeed, approach_speed,
+                   window, direction)
+
+
+def _result(drv: Driver, fit: BatchFit | None, status: str, message: str, ext: float,
+            sem: float, ct: float, cby: str, cspeed: float, speed: float, window: float,
+            direction: str | None) -> TouchResult:
+    rec = drv.rec
+    win: dict[str, FloatArray] = {}
+    nan = math.nan
+    if fit is not None:
+        t_seg, ua, tf, phi = rec.arrays("measure")
+        try:
+            win = sliding_estimates(tf, phi, t_seg, ua, drv.dt, leak=fit.leak, tau=fit.tau,
+                                    window=window)
+        except (ValueError, np.linalg.LinAlgError):
+            win = {}
+        db, db_s = fit.d_over_b, fit.d_over_b_std
+        rel_ext = math.hypot(db_s / db, sem / ext) if math.isfinite(ext) and ext > 0 else nan
+        ext_s = ext * rel_ext if math.isfinite(ext) else nan
+        m_end = sum(1 for p in rec.phase if p == "measure") * drv.dt
+        return TouchResult(
+            status=status, message=message, target_width=db, target_width_std=db_s,
+            initial_distance=fit.initial_distance, initial_distance_std=fit.initial_distance_std,
+            body_extent=ext, body_extent_std=ext_s, contact_time=ct, contact_by=cby,
+            contact_speed=cspeed, approach_speed=speed, excitation_time=m_end,
+            actuator_lag=fit.tau, actuator_lag_std=math.sqrt(max(fit.cov[3, 3], 0.0)),
+            residual_rms=fit.residual_rms, n_frames=fit.n_frames, direction=direction,
+            timeline=Timeline.from_recorder(rec, win))
+    m_end = sum(1 for p in rec.phase if p == "measure") * drv.dt
+    return TouchResult(
+        status=status, message=message, target_width=nan, target_width_std=nan,
+        initial_distance=nan, initial_distance_std=nan, body_extent=nan, body_extent_std=nan,
+        contact_time=ct, contact_by=cby, contact_speed=cspeed, approach_speed=speed,
+        excitation_time=m_end, actuator_lag=nan, actuator_lag_std=nan, residual_rms=nan,
+        n_frames=0, direction=direction, timeline=Timeline.from_recorder(rec, win))
+
+
+# ---------------------------------------------------------------------- body hull
+def measure_body(
+    plants: Callable[[str], Plant] | Sequence[Plant],
+    directions: Sequence[str | float] = ("left", "right"),
+    **touch_options: Any,
+) -> Any:
+    """Touch in several directions and build the body hull in embodied units.
+
+    Parameters
+    ----------
+    plants : callable or sequence of Plant
+        Either a factory ``plants(direction) -> Plant`` (e.g. a Rover panned to that
+        direction) or one plant per direction.
+    directions : sequence of str or float
+        Approach directions (``"front"``, ``"left"``, ``"right"`` or degrees in the
+        body frame, ``0`` front, ``90`` left).
+    **touch_options
+        Passed to :func:`touch` (``seed`` is offset by the direction's index).
+
+    Returns
+    -------
+    BodyHull
+        :class:`evrctl.synthesis.contact.BodyHull` from the measured extents; the
+        individual results are in its ``touches`` attribute when it has one, and
+        always in :attr:`measure_body.last_results`-free form via the hull's data.
+
+    Raises
+    ------
+    PlantError
+        When a touch does not complete (its status and message are given).
+
+    Examples
+    --------
+    >>> from evrctl.hardware.rover import Rover
+    >>> hull = measure_body(lambda d: Rover(b=1.0, distance=0.75, approach=d, seed=1),
+    ...                     ("left", "right"), seed=1)          # doctest: +SKIP
+    >>> round(hull.width(90.0), 3)                              # doctest: +SKIP
+    0.191
+    """
+    from evrctl.exceptions import PlantError
+    from evrctl.synthesis.contact import BodyHull
+
+    dirs = list(directions)
+    if not dirs:
+        raise ArgumentError("directions", None, "at least one direction is needed")
+    if not callable(plants):
+        plist = list(plants)
+        if len(plist) != len(dirs):
+            raise ArgumentError("plants", None,
+                                f"{len(plist)} plants for {len(dirs)} directions")
+    seed = touch_options.pop("seed", None)
+    extents: list[float] = []
+    for i, dname in enumerate(dirs):
+        plant = plants(str(dname)) if callable(plants) else plist[i]
+        s = None if seed is None else int(seed) + i
+        res = touch(plant, seed=s, direction=str(dname), **touch_options)
+        if not res.ok:
+            raise PlantError(f"touch toward {dname!r} failed: {res.status}: {res.message}")
+        extents.append(res.body_extent)
+    return BodyHull.from_touches(dirs, extents)
+
+
+# ---------------------------------------------------------------------- CLI
+def add_cli_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``evrctl touch`` (a simulated Rover in the paper's set-up)."""
+    g = parser.add_argument_group("plant (simulated rover)")
+    g.add_argument("--distance", type=float, default=1.5, help="initial distance (m)")
+    g.add_argument("--b", type=float, default=1.0, help="unknown input gain b")
+    g.add_argument("--width", type=float, default=0.15, help="target width (m)")
+    g.add_argument("--approach", default="front",
+                   help="approach direction: front, left, right or degrees")
+    g.add_argument("--lateral-offset", type=float, default=0.0,
+                   help="target centre to the camera's right (m)")
+    g.add_argument("--latency", type=float, default=0.1, help="command latency (s)")
+    g.add_argument("--tau", type=float, default=0.1, help="velocity-loop time constant (s)")
+    g.add_argument("--resolution", type=int, nargs=2, default=(1536, 864),
+                   metavar=("W", "H"), help="camera resolution (px)")
+    g.add_argument("--fov", type=float, default=120.0, help="horizontal field of view (deg)")
+    g.add_argument("--fps", type=float, default=30.0, help="frame rate")
+    g.add_argument("--drop-rate", type=float, default=0.0, help="probability of a dropped frame")
+    g.add_argument("--render", choices=("image", "projected"), default="projected",
+                   help="image: render frames and run OpenCV vision; projected: fast")
+    g.add_argument("--seed", type=int, default=0, help="random seed")
+    t = parser.add_argument_group("task")
+    t.add_argument("--speed", type=float, default=0.3,
+                   help="safe contact speed (embodied units/s)")
+    t.add_argument("--excitation-time", type=float, default=10.0, help="oscillation (s)")
+    t.add_argument("--amplitude", type=float, default=None,
+                   help="excitation amplitude (default the paper's 0.25 (2 pi/3)^2)")
+    t.add_argument("--contact", choices=("either", "sensor", "vision"), default="either",
+                   help="contact detection")
+    o = parser.add_argument_group("output")
+    o.add_argument("--plot", metavar="FILE", default=None, help="write the figure (PNG)")
+    o.add_argument("--json", action="store_true",
+                   help="print a JSON report (schema evrctl.touch/1: inputs, status, "
+                        "message, estimates.{target_width,initial_distance,body_extent,"
+                        "actuator_lag}.{value,std} in embodied units, contact.{time,by,"
+                        "speed,commanded_speed}, truth.{...} in embodied units, "
+                        "errors_percent.{...})")
+    o.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def make_rover(args: argparse.Namespace, **overrides: Any) -> Any:
+    """Build the simulated Rover from CLI arguments."""
+    from evrctl.hardware.camera import PinholeCamera
+    from evrctl.hardware.rover import Rover
+
+    w, h = args.resolution
+    cam_kw: dict[str, Any] = {"fov": args.fov, "fps": args.fps, "seed": args.seed}
+    if args.drop_rate:
+        cam_kw["drop_rate"] = args.drop_rate
+    cam = PinholeCamera(int(w), int(h), **cam_kw)
+    approach_dir: str | float = args.approach
+    try:
+        approach_dir = float(args.approach)
+    except (TypeError, ValueError):
+        pass
+    kw: dict[str, Any] = {"b": args.b, "distance": args.distance, "target_width": args.width,
+                          "approach": approach_dir, "lateral_offset": args.lateral_offset,
+                          "latency": args.latency, "tau": args.tau, "render": args.render,
+                          "camera": cam, "seed": args.seed}
+    kw.update(overrides)
+    return Rover(**kw)
+
+
+def _inputs(args: argparse.Namespace) -> dict[str, Any]:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(args).items()
+            if not k.startswith("_") and k not in ("json", "plot", "no_progress")}
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    """Run ``evrctl touch``; exit code 0 (ok), 1 (task failed), 2 (bad arguments)."""
+    try:
+        rover = make_rover(args)
+        res = touch(rover, seed=args.seed, approach_speed=args.speed,
+                    excitation_time=args.excitation_time, amplitude=args.amplitude,
+                    contact=args.contact, progress=not args.no_progress and not args.json)
+    except (ArgumentError, ValueError, TypeError) as exc:
+        print(f"evrctl touch: error: {exc}", file=sys.stderr)
+        return 2
+    b = float(args.b)
+    truth = {"target_width": rover.target_width / b, "body_extent": rover.body_extent / b,
+             "initial_distance": rover.distance / b}
+    errs = {k: 100.0 * (getattr(res, k) - v) / v for k, v in truth.items()}
+    if args.json:
+        d = res.to_dict()
+        d["inputs"] = _inputs(args)
+        d["truth"] = truth
+        d["errors_percent"] = {k: nan_to_none(v) for k, v in errs.items()}
+        print(json.dumps(d, indent=2))
+    else:
+        print(res.summary())
+        print(f"{'vs truth (embodied units)':<30}{'truth':>22}{'error %':>12}")
+        for k, v in truth.items():
+            print(f"{k:<30}{v:>22.5g}{_fmt(errs[k]):>12}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        fig = res.plot(truth=truth)
+        fig.savefig(args.plot, dpi=110)
+        if not args.json:
+            print(f"figure written to {args.plot}")
+    return 0 if res.ok else 1
