@@ -1,0 +1,111 @@
+"""Sphinx configuration of the evrctl documentation (numpydoc + autosummary + sphinx-gallery)."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+# Examples run in their fast mode inside the docs build; plots go to the Agg backend.
+os.environ.setdefault("EVRCTL_FAST", "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+import gen_api  # noqa: E402
+
+gen_api.main()  # the API reference always lists every name in every __all__
+
+import evrctl  # noqa: E402
+
+project = "evrctl"
+author = "evrctl developers"
+copyright = "2026, evrctl developers"
+release = evrctl.__version__
+version = release
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.doctest",
+    "sphinx.ext.intersphinx",
+    "sphinx.ext.mathjax",
+    "numpydoc",
+    "sphinx_gallery.gen_gallery",
+]
+
+templates_path = ["_templates"]
+exclude_patterns = ["_build", "**.ipynb_checkpoints", "auto_examples/*.ipynb",
+                    "auto_examples/*.py", "auto_examples/*.zip", "auto_examples/*.json",
+                    "auto_examples/*.md5", "auto_examples/*.codeobj.json"]
+root_doc = "index"
+html_theme = "alabaster"
+html_static_path: list[str] = []
+
+autosummary_generate = True
+autosummary_imported_members = True
+autodoc_default_options = {"member-order": "bysource"}
+autodoc_typehints = "none"  # numpydoc sections carry the types
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+
+# The docstring examples are run by ``pytest --doctest-modules``; the doctest builder runs
+# the explicit ``.. doctest::`` blocks of these pages.
+doctest_test_doctest_blocks = ""
+doctest_global_setup = """
+import numpy as np
+import evrctl as ev
+"""
+
+intersphinx_mapping: dict[str, tuple[str, str | None]] = {}
+
+sphinx_gallery_conf = {
+    "examples_dirs": str(HERE.parent / "examples"),
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r".*\.py$",  # every example is executed (in its fast mode)
+    "ignore_pattern": r"(__init__|_[a-z_]*)\.py$",
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "abort_on_example_error": True,
+    "plot_gallery": "True",
+    "within_subsection_order": "FileNameSortKey",
+    "show_memory": False,
+    "show_signature": False,
+}
+
+nitpicky = False
+suppress_warnings: list[str] = []
+
+
+def _balanced_summaries() -> None:
+    """Keep autosummary's one-line summaries valid reST.
+
+    autosummary cuts the first sentence at ``". "``, which can split an inline literal such
+    as ````k = 0 .. n-1````; in that case use the whole first paragraph instead.
+    """
+    from sphinx.ext import autosummary
+
+    original = autosummary.extract_summary
+
+    def extract_summary(doc: list[str], document: object) -> str:
+        summary: str = original(doc, document)  # type: ignore[arg-type]
+        if summary.count("``") % 2:
+            paragraph = []
+            for line in doc:
+                if not line.strip():
+                    if paragraph:
+                        break
+                    continue
+                paragraph.append(line.strip())
+            summary = " ".join(paragraph)
+        return summary
+
+    autosummary.extract_summary = extract_summary  # type: ignore[assignment]
+
+
+_balanced_summaries()

@@ -1,0 +1,153 @@
+"""Write the API reference sources (``docs/api/*.rst``) from the packages' ``__all__``.
+
+Run ``python docs/gen_api.py`` after adding a public name; ``docs/conf.py`` also runs it
+on every build, so the reference never misses a name.  One page per subpackage, each
+name listed in an ``autosummary`` table that links to a generated page.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pkgutil
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+API = HERE / "api"
+
+#: Module-level pages: the top-level namespace, then every subpackage / module with ``__all__``.
+INTRO = {
+    "evrctl": "The flat public namespace (``import evrctl as ev``).",
+    "evrctl.models": "System models: what the robot *is*.",
+    "evrctl.identification": "Data to embodied estimates.",
+    "evrctl.synthesis": "Estimates to controllers and plans.",
+    "evrctl.hardware": "Plant adapters: the world the loop talks to.",
+    "evrctl.tasks": "Behaviours that compose the above on any plant.",
+    "evrctl.exceptions": "Errors raised by evrctl.",
+    "evrctl.cli": "The ``evrctl`` command line.",
+    "evrctl.identify_cli": "``evrctl identify``: fit a recorded log.",
+    "evrctl.sweep": "``evrctl sweep``: parameter grids on a process pool or Dask.",
+}
+
+
+def public_modules() -> list[str]:
+    """Names of the modules whose ``__all__`` the reference documents."""
+    import evrctl
+
+    names = ["evrctl"]
+    for info in pkgutil.iter_modules(evrctl.__path__, "evrctl."):
+        if info.name.rsplit(".", 1)[-1].startswith("_"):
+            continue
+        names.append(info.name)
+    return names
+
+
+def _canonical(obj: object, owner: str) -> str | None:
+    """The subpackage page (other than ``owner``) that documents ``obj``, if any."""
+    for modname in public_modules():
+        if modname in ("evrctl", owner):
+            continue
+        try:
+            mod = importlib.import_module(modname)
+        except Exception:  # pragma: no cover
+            continue
+        for name in getattr(mod, "__all__", []):
+            if getattr(mod, name, None) is obj:
+                return f"{modname}.{name}"
+    return None
+
+
+def page(modname: str) -> str | None:
+    """The reStructuredText of one module's reference page (None if it has no ``__all__``).
+
+    Names re-exported from a subpackage are linked to the subpackage's entry (one
+    description per object); the rest get an ``autosummary`` table.
+    """
+    try:
+        mod = importlib.import_module(modname)
+    except Exception:  # pragma: no cover - a module that does not import is not documented
+        return None
+    names = [n for n in getattr(mod, "__all__", []) if not n.startswith("_")]
+    if not names:
+        return None
+    title = f"``{modname}``"
+    intro = INTRO.get(modname)
+    if intro is None:
+        intro = (mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else ""
+    lines = [f".. _api-{modname}:", "", title, "=" * len(title), "", intro, "",
+             f".. module:: {modname}", ""]
+    own, linked = [], []
+    for n in sorted(names, key=str.lower):
+        obj = getattr(mod, n)
+        target = None
+        if modname == "evrctl":
+            if inspect.ismodule(obj):
+                target = "module:" + obj.__name__
+            else:
+                target = _canonical(obj, modname)
+        if target is None:
+            own.append(n)
+        else:
+            linked.append((n, target))
+    if own:
+        lines += [".. autosummary::", "   :toctree: generated", ""]
+        lines += [f"   {n}" for n in own]
+        lines.append("")
+    if linked:
+        lines += ["Re-exported here from the subpackages:", "", ".. list-table::",
+                  "   :header-rows: 1", "", "   * - name", "     - documented at"]
+        for n, target in linked:
+            if target.startswith("module:"):
+                ref = f":mod:`{target[7:]}`"
+            else:
+                ref = f":obj:`{target}`"
+            lines += [f"   * - ``{n}``", f"     - {ref}"]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    """(Re)write ``docs/api``; returns 0."""
+    sys.path.insert(0, str(HERE.parent))
+    API.mkdir(exist_ok=True)
+    written = []
+    for modname in public_modules():
+        text = page(modname)
+        if text is None:
+            continue
+        target = API / f"{modname}.rst"
+        if not target.exists() or target.read_text() != text:
+            target.write_text(text)
+        written.append(modname)
+    for old in API.glob("evrctl*.rst"):
+        if old.stem not in written:
+            old.unlink()
+    index = [
+        ".. _api:",
+        "",
+        "API reference",
+        "=============",
+        "",
+        "Every public name of evrctl, generated from the ``__all__`` of the top-level",
+        "package and of each subpackage.  Sign conventions: ``phi`` is measured along the",
+        "direction in which positive ``u`` accelerates the camera; gravity enters the",
+        "measurement model as :math:`-\\tfrac12 (g_b/d)\\,t^2`; the unbiased",
+        "double-integrator estimate is signed (``b/d < 0`` means ``u`` pushes toward",
+        "decreasing ``phi``).",
+        "",
+        ".. toctree::",
+        "   :maxdepth: 1",
+        "",
+    ]
+    index += [f"   {m}" for m in written]
+    index.append("")
+    text = "\n".join(index)
+    target = API / "index.rst"
+    if not target.exists() or target.read_text() != text:
+        target.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
