@@ -412,6 +412,7 @@ def _truth_dict(static: Mapping[str, Any], s: NDArray[np.float64], t: float,
     if info:
         out.update(info)
     out.setdefault("flights", ())
+    out.setdefault("line_row", None)
     out["flight"] = flight
     out["landing_x"] = None if flight is None else flight.landing_position[0]
     out["landing_time"] = None if flight is None else flight.landing_time
@@ -531,6 +532,8 @@ class MujocoJumper:
         self._foot_mass = _positive("foot_mass", foot_mass)
         self._body_mass = _positive("body_mass", body_mass)
         self._fps = _positive("fps", fps)
+        if self._fps > 1.0 / self.dt:
+            raise ArgumentError("fps", None, f"fps must be <= {1 / self.dt:g} (the control rate)")
         fovy_v = _positive("fovy", fovy)
         if fovy_v >= 180:
             raise ArgumentError("fovy", None, f"fovy must be < 180 degrees, got {fovy}")

@@ -85,7 +85,7 @@ def test_vertical_acceleration_matches_actuator_force(gain: float, gravity: floa
         if abs(predicted[k]) < 0.05 * gravity:
             continue
         acc = tr["body_acceleration"][2]
-        assert acc == pytest.approx(predicted[k], rel=0.01), k
+        assert acc == pytest.approx(predicted[k], rel=1e-6), k  # 1 % required; exact here
         assert tr["leg_force"].sum() == pytest.approx(2 * gain * act[k], rel=1e-6)
         checked += 1
     assert checked > 200
