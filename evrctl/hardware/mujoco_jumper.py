@@ -45,9 +45,12 @@ Robot
       off. While the legs are on there is no damping.
 
 Physics: timestep 1 ms, ``implicitfast`` integrator, stiff contacts and leg stops
-(``solref = 0.004``) and stiffer ankle stops (``solref = 0.003``, impedance 0.99). While both feet are on the ground and the legs are between their
-stops, the body's vertical acceleration is exactly ``(F_left + F_right) / m_body - g``
-(the legs and feet do not enter: they are below the actuators). When the legs reach
+(``solref = 0.004``) and stiffer ankle stops (``solref = 0.003``, impedance 0.99).
+While both feet are on the ground, the body is upright and the legs are between their
+stops, the body's vertical acceleration is ``(F_left + F_right) / m_body - g`` to
+machine precision: the legs and feet do not enter (they are below the actuators);
+departures come only from constraint forces at the stops and, when tilted, from the
+axis being off vertical (the acceleration is then along the axis). When the legs reach
 the end of their stroke in a jump, the body drags them (0.202 kg) along, so the launch
 speed drops by about ``m_legs / (m_body + m_legs) = 2 %`` (about 4 % of range): the
 paper neglects this mass; it can be measured with a vertical test hop.
