@@ -4,9 +4,9 @@ Prints
 * projected mode: simulated seconds per wall second for a 30 s frame-rate loop (a PD on
   the line measurement, stepping with ``step_many`` to each frame) and for a 1 kHz loop
   calling ``step`` every millisecond (target >= 20x real time);
-* image mode: milliseconds per rendered and measured 200 x 200 frame with the offscreen
-  buffer equal to the camera size, and the same scene with the paper's 5000 x 5000
-  buffer, and their ratio.
+* image mode: milliseconds per rendered and measured 200 x 200 frame (best of 3 runs of
+  60 frames) with the offscreen buffer equal to the camera size, and the same scene with
+  the paper's 5000 x 5000 buffer, and their ratio.
 """
 
 from __future__ import annotations
@@ -46,15 +46,18 @@ def _ms_loop(plant: MujocoJumper, seconds: float) -> float:
     return time.perf_counter() - t0
 
 
-def _render_ms(offscreen: int | None, frames: int) -> float:
-    """Milliseconds per frame (render + HSV measurement), physics excluded."""
+def _render_ms(offscreen: int | None, frames: int, repeats: int = 3) -> float:
+    """Milliseconds per frame (render + HSV measurement), physics excluded; best of runs."""
     with MujocoJumper(render="image", resolution=200, offscreen_size=offscreen) as plant:
         plant.reset()
         plant._frame()  # warm up the GL context
-        t0 = time.perf_counter()
-        for _ in range(frames):
-            plant._frame()
-        return (time.perf_counter() - t0) / frames * 1e3
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(frames):
+                plant._frame()
+            best = min(best, (time.perf_counter() - t0) / frames * 1e3)
+        return best
 
 
 def main() -> None:
@@ -69,12 +72,12 @@ def main() -> None:
     ms_small = _render_ms(None, 60)
     print(f"image, 200x200, offscreen 200x200:      {ms_small:.1f} ms/frame")
     try:
-        ms_big = _render_ms(5000, 10)
+        ms_big = _render_ms(5000, 60)
     except Exception as exc:  # the GL driver may refuse a 5000x5000 buffer
         print(f"image, 200x200, offscreen 5000x5000:    not available here ({exc})")
         return
     print(f"image, 200x200, offscreen 5000x5000:    {ms_big:.1f} ms/frame "
-          f"(ratio {ms_big / ms_small:.1f}x slower)")
+          f"(ratio {ms_big / ms_small:.2f})")
 
 
 if __name__ == "__main__":
