@@ -6,7 +6,7 @@ gravity in units implied by its own actions, and controls itself with them.
 
 from __future__ import annotations
 
-from evrctl import exceptions
+from evrctl import exceptions, tasks
 from evrctl.exceptions import (
     ArgumentError,
     ArgumentTypeError,
@@ -53,6 +53,7 @@ from evrctl.synthesis import (
     plan_jump,
     safe_contact_speed,
 )
+from evrctl.tasks import ClearResult, TouchResult, measure_body
 
 __version__ = "0.1.0"
 
@@ -60,6 +61,7 @@ __all__ = [
     "ArgumentError",
     "ArgumentTypeError",
     "BodyHull",
+    "ClearResult",
     "ClearanceDecision",
     "ConvolutionModel",
     "DoubleIntegrator",
@@ -87,6 +89,7 @@ __all__ = [
     "ShapeError",
     "SimulationResult",
     "TargetTracker",
+    "TouchResult",
     "__version__",
     "closed_loop",
     "closed_loop_poles",
@@ -96,7 +99,9 @@ __all__ = [
     "fit_impulse_response",
     "fits_through",
     "launch_velocity",
+    "measure_body",
     "pid_from_bandwidth",
     "plan_jump",
     "safe_contact_speed",
+    "tasks",
 ]

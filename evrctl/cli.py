@@ -21,6 +21,12 @@ __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 #: ``(name, module, one-line help)`` of every subcommand.
 SUBCOMMANDS: list[tuple[str, str, str]] = []
+SUBCOMMANDS.append(("touch", "evrctl.tasks.touch",
+                    "touch a target: measure it and the body in embodied units"))
+SUBCOMMANDS.append(("clear", "evrctl.tasks.clear",
+                    "measure an opening, decide whether the body fits, pass or stop"))
+SUBCOMMANDS.append(("identify", "evrctl.identify_cli",
+                    "fit a recorded log (t, phi, u): embodied estimates with 1-sigma"))
 
 
 def build_parser() -> argparse.ArgumentParser:

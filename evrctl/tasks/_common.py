@@ -506,6 +506,10 @@ class ApproachOptions:
     dwell: float
     extra_time: float
     lost_ok_below: float | None = None  # for clearing: losing the opening near it is expected
+    lateral_goal: float = 0.0  # target centre this far to the camera's right (embodied)
+    lateral_gains: tuple[float, float] = (2.25, 3.0)  # faster than forward: poles -1.5, -1.5
+    centre_tolerance: float | None = None  # hold the distance until centred this well
+    centre_timeout: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -542,7 +546,8 @@ def approach(driver: Driver, fit: BatchFit, opts: ApproachOptions) -> ApproachOu
     z0 = z
     pid = EmbodiedPID(opts.kp, 0.0, opts.kd, derivative_filter=opts.derivative_filter,
                       setpoint_rate=opts.speed, derivative_on="error")
-    pid_lat = EmbodiedPID(opts.kp, 0.0, opts.kd, derivative_filter=opts.derivative_filter,
+    pid_lat = EmbodiedPID(opts.lateral_gains[0], 0.0, opts.lateral_gains[1],
+                          derivative_filter=opts.derivative_filter,
                           derivative_on="error")
     t_now = rec.t[-1] if rec.t else 0.0
     duration = max(z0 - opts.goal, 0.0) / opts.speed + opts.extra_time
@@ -558,11 +563,26 @@ def approach(driver: Driver, fit: BatchFit, opts: ApproachOptions) -> ApproachOu
     # reference feed-forward: one step sets the emulated speed to the ramp's speed, so
     # the PD starts on its trajectory (the ramp's acceleration is an impulse)
     f = 1.0 - driver.leak * dt
-    kick_fwd = (-sgn * opts.speed - f * driver.speed[0]) / dt
+    centring = opts.centre_tolerance is not None
+    v_start = 0.0 if centring else opts.speed
+    kick_fwd = (-sgn * v_start - f * driver.speed[0]) / dt
     kick_lat = -f * driver.speed[1] / dt
+    centred_since = math.nan
     while True:
-        u_y = float(pid.update(-opts.goal, -z, dt))
-        u_l = float(pid_lat.update(0.0, lat, dt))
+        if centring:
+            tol = float(opts.centre_tolerance or 0.0)
+            t_c = rec.t[-1] if rec.t else t_start
+            if abs(lat - opts.lateral_goal) > tol:
+                centred_since = math.nan
+            elif not math.isfinite(centred_since):
+                centred_since = t_c
+            if (math.isfinite(centred_since) and t_c - centred_since >= 0.5) or (
+                    t_c - t_start > opts.centre_timeout):
+                centring = False
+                t_start = t_c
+                kick_fwd = (-sgn * opts.speed - f * driver.speed[0]) / dt
+        u_y = float(pid.update(-z0 if centring else -opts.goal, -z, dt))
+        u_l = float(pid_lat.update(opts.lateral_goal, lat, dt))
         u_fwd = -sgn * u_y + driver.leak * driver.speed[0]
         u_lat = -opts.lateral_sign * u_l + driver.leak * driver.speed[1]
         if kick_fwd or kick_lat:

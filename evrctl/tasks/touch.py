@@ -70,6 +70,7 @@ __all__ = [
     "Timeline",
     "TouchResult",
     "add_cli_arguments",
+    "direction_radians",
     "measure_body",
     "run_cli",
     "touch",
@@ -564,9 +565,8 @@ def measure_body(
     Returns
     -------
     BodyHull
-        :class:`evrctl.synthesis.contact.BodyHull` from the measured extents; the
-        individual results are in its ``touches`` attribute when it has one, and
-        always in :attr:`measure_body.last_results`-free form via the hull's data.
+        :class:`evrctl.synthesis.contact.BodyHull` from the measured extents
+        (its ``distances`` are the touches' body extents, in embodied units).
 
     Raises
     ------
@@ -577,8 +577,8 @@ def measure_body(
     --------
     >>> from evrctl.hardware.rover import Rover
     >>> hull = measure_body(lambda d: Rover(b=1.0, distance=0.75, approach=d, seed=1),
-    ...                     ("left", "right"), seed=1)          # doctest: +SKIP
-    >>> round(hull.width(90.0), 3)                              # doctest: +SKIP
+    ...                     ("left", "right"), seed=1)
+    >>> round(hull.width(0.0), 3)          # observable width (travelling forward)
     0.191
     """
     from evrctl.exceptions import PlantError
@@ -601,7 +601,28 @@ def measure_body(
         if not res.ok:
             raise PlantError(f"touch toward {dname!r} failed: {res.status}: {res.message}")
         extents.append(res.body_extent)
-    return BodyHull.from_touches(dirs, extents)
+    return BodyHull.from_touches([direction_radians(d) for d in dirs], extents)
+
+
+def direction_radians(direction: str | float) -> float:
+    """Approach direction in radians (``"front"`` 0, ``"left"`` pi/2, ``"right"`` -pi/2;
+    numbers are degrees, as for :class:`~evrctl.hardware.rover.Rover`).
+
+    Examples
+    --------
+    >>> round(direction_radians("left"), 4), direction_radians(0.0)
+    (1.5708, 0.0)
+    """
+    names = {"front": 0.0, "left": 90.0, "right": -90.0, "back": 180.0}
+    if isinstance(direction, str):
+        if direction in names:
+            return math.radians(names[direction])
+        try:
+            return math.radians(float(direction))
+        except ValueError as exc:
+            raise ArgumentError("directions", None,
+                                f"unknown direction {direction!r}") from exc
+    return math.radians(float(direction))
 
 
 # ---------------------------------------------------------------------- CLI

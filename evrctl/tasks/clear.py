@@ -1,0 +1,463 @@
+"""Uncalibrated clearing: measure an opening in embodied units, decide, pass or stop.
+
+The paper's procedure (Results and Methods, "Uncalibrated Clearing"): the body's width
+in embodied units comes from touches (:func:`evrctl.tasks.touch.measure_body`); the
+opening between two markers is measured with the same oscillation and estimator as a
+touch target (``Phi_W = Z / opening``, so ``d/b`` is the opening's width in embodied
+units); the robot fits when ``body width + margin < opening width``
+(:func:`evrctl.synthesis.contact.fits_through`). If it fits it drives through with
+the touching controller, centred on the opening; otherwise it approaches and stops in
+front of it.
+
+When the markers leave the field of view close to the opening the robot continues at
+the same embodied speed, open loop, for ``pass_distance`` (the last measured distance
+plus a few body widths by default); a contact during the pass is reported as a
+collision. Only frames, ``obs.contact`` and the task's own commands are read.
+
+Note that a hull measured by touches with a camera on a pan mount misses the mount's
+turning radius (the paper's observable width, 19.1 cm for a 25.4 cm body): give a
+``margin`` that covers it when the geometry is not negligible.
+
+Examples
+--------
+>>> from evrctl.hardware.rover import Rover
+>>> rover = Rover(target="opening", opening_width=0.3, pan_radius=0.0, seed=0)
+>>> res = clear(rover, body_width=0.254, seed=0)        # embodied units (b = 1)
+>>> res.status, res.fits, res.passed, round(res.opening_width, 3)
+('ok', True, True, 0.3)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from evrctl.exceptions import ArgumentError, EvrError
+from evrctl.hardware.base import Plant
+from evrctl.tasks._common import (
+    PAPER_DURATION,
+    PAPER_PERIOD,
+    ApproachOptions,
+    BatchFit,
+    Driver,
+    MeasureOptions,
+    TaskAbort,
+    approach,
+    check_positive,
+    measure,
+    nan_to_none,
+    progress_bar,
+    sliding_estimates,
+)
+from evrctl.tasks.touch import Timeline, _excitation, _fmt, _leak_of, plot_timeline
+
+__all__ = ["ClearResult", "add_cli_arguments", "clear", "run_cli"]
+
+
+@dataclass(frozen=True)
+class ClearResult:
+    """Outcome of :func:`clear` (lengths in embodied units).
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` (the decision was carried out), ``"collided"`` (contact while passing
+        or approaching), or why the task stopped early (``"target_lost"``,
+        ``"frames_dropped"``, ``"not_exciting"``, ``"plant_error"``).
+    message : str
+    opening_width, opening_width_std : float
+        The opening's width ``d/b`` and 1-sigma.
+    initial_distance, initial_distance_std : float
+        Camera-to-opening distance at the first frame.
+    body_width : float
+        Body width across the travel direction used for the decision.
+    margin : float
+        Clearance required on top of the body width.
+    fits : bool
+        The decision.
+    action : str
+        ``"pass"`` or ``"stop"`` (``"none"`` when the task ended before deciding).
+    passed : bool
+        The pass phase completed without contact.
+    reason : str
+        Why this decision (numbers included).
+    excitation_time : float
+        Oscillation actually run (s).
+    timeline : Timeline
+    """
+
+    status: str
+    message: str
+    opening_width: float
+    opening_width_std: float
+    initial_distance: float
+    initial_distance_std: float
+    body_width: float
+    margin: float
+    fits: bool
+    action: str
+    passed: bool
+    reason: str
+    excitation_time: float
+    timeline: Timeline
+
+    @property
+    def ok(self) -> bool:
+        """Whether the task completed as decided."""
+        return self.status == "ok"
+
+    def summary(self) -> str:
+        """Text table of the estimates and the decision."""
+        rows = [
+            ("status", self.status, ""),
+            ("opening width", _fmt(self.opening_width), _fmt(self.opening_width_std)),
+            ("initial distance", _fmt(self.initial_distance), _fmt(self.initial_distance_std)),
+            ("body width", _fmt(self.body_width), ""),
+            ("margin", _fmt(self.margin), ""),
+            ("decision", ("fits" if self.fits else "does not fit") + f" -> {self.action}", ""),
+            ("passed", str(self.passed), ""),
+        ]
+        out = ["ClearResult", f"{'quantity':<24}{'estimate':>22}{'1-sigma':>12}"]
+        out += [f"{a:<24}{b:>22}{c:>12}" for a, b, c in rows]
+        out.append(self.reason)
+        if self.message:
+            out.append(self.message)
+        return "\n".join(out)
+
+    def to_dict(self, *, timeline: bool = False) -> dict[str, Any]:
+        """JSON-safe dictionary (schema ``evrctl.clear/1``; see :func:`run_cli`)."""
+        d: dict[str, Any] = {
+            "schema": "evrctl.clear/1",
+            "status": self.status,
+            "message": self.message,
+            "estimates": {
+                "opening_width": {"value": nan_to_none(self.opening_width),
+                                  "std": nan_to_none(self.opening_width_std)},
+                "initial_distance": {"value": nan_to_none(self.initial_distance),
+                                     "std": nan_to_none(self.initial_distance_std)},
+            },
+            "decision": {"fits": bool(self.fits), "action": self.action,
+                         "body_width": nan_to_none(self.body_width),
+                         "margin": nan_to_none(self.margin), "reason": self.reason},
+            "outcome": {"passed": bool(self.passed)},
+            "excitation_time": nan_to_none(self.excitation_time),
+        }
+        if timeline:
+            d["timeline"] = self.timeline.to_dict()
+        return d
+
+    def plot(self, truth: Mapping[str, float] | None = None) -> Any:
+        """Measurement phase and approach of the opening (matplotlib Figure)."""
+        t = dict(truth or {})
+        if "opening_width" in t:
+            t["target_width"] = t.pop("opening_width")
+        return plot_timeline(self.timeline, title="clear", truth=t)
+
+
+def _body_center(body: Any, body_center: float | None) -> float:
+    if body_center is not None:
+        x = float(body_center)
+        if not math.isfinite(x):
+            raise ArgumentError("body_center", None, "body_center must be finite")
+        return x
+    verts = getattr(body, "vertices", None)
+    if verts is None:
+        return 0.0
+    import numpy as np
+
+    y = np.asarray(verts, dtype=np.float64).reshape(-1, 2)[:, 1]  # left of the camera
+    return float(-(y.max() + y.min()) / 2.0)
+
+
+def _body_width(body: Any, body_width: float | None) -> float:
+    if body_width is not None:
+        return check_positive("body_width", body_width)
+    if body is None:
+        raise ArgumentError("body", None, "give a BodyHull (measure_body) or body_width")
+    if isinstance(body, (int, float)):
+        return check_positive("body", float(body))
+    width = getattr(body, "width", None)
+    if not callable(width):
+        raise ArgumentError("body", None, "body must be a BodyHull or a width")
+    return float(width(0.0))
+
+
+def clear(
+    plant: Plant,
+    body: Any = None,
+    *,
+    body_width: float | None = None,
+    body_center: float | None = None,
+    margin: float | None = None,
+    seed: int | None = None,
+    excitation: Callable[[float], float] | None = None,
+    amplitude: float | None = None,
+    period: float = PAPER_PERIOD,
+    excitation_time: float = PAPER_DURATION,
+    max_excitation_time: float = 22.0,
+    target_std: float = 0.002,
+    approach_speed: float = 0.3,
+    kp: float = 1.0,
+    kd: float = 2.5,
+    derivative_filter: float = 0.15,
+    lateral_sign: float = 1.0,
+    leak: float | None = None,
+    actuator_lag: float | None = None,
+    stop_distance: float | None = None,
+    pass_distance: float | None = None,
+    window: float = 3.0,
+    max_blind: float = 0.5,
+    progress: bool = False,
+) -> ClearResult:
+    """Measure the opening ahead, decide whether the body fits, pass through or stop.
+
+    Parameters
+    ----------
+    plant : Plant
+        A plant whose ``phi`` is ``Z / opening`` (e.g. ``Rover(target="opening")``).
+    body : BodyHull or float, optional
+        The body measured by touches (:func:`~evrctl.tasks.touch.measure_body`); its
+        width across the forward direction is compared with the opening.
+    body_width : float, optional
+        The body width directly (embodied units), instead of ``body``.
+    body_center : float, optional
+        Offset of the body's centre line to the right of the camera (embodied
+        units); default from the hull (``0`` with ``body_width``). The approach
+        centres the body, not the camera, on the opening.
+    margin : float, optional
+        Extra clearance required (embodied units); default two standard deviations
+        of the opening's estimate.
+    seed : int, optional
+        Passed to ``plant.reset``.
+    excitation, amplitude, period, excitation_time, max_excitation_time, target_std
+        Measurement phase, as for :func:`~evrctl.tasks.touch.touch`.
+    approach_speed, kp, kd, derivative_filter, lateral_sign, leak, actuator_lag
+        Approach, as for :func:`~evrctl.tasks.touch.touch`.
+    stop_distance : float, optional
+        Where to stop in front of an opening that is too narrow (embodied
+        camera-to-plane distance); default twice the body width.
+    pass_distance : float, optional
+        Open-loop travel after the markers leave the image; default the last measured
+        distance plus three body widths.
+    window, max_blind : float
+        As for :func:`~evrctl.tasks.touch.touch`.
+    progress : bool
+        tqdm progress bar on stderr.
+
+    Returns
+    -------
+    ClearResult
+        Never raises for a failed run (zero command sent, status says why).
+
+    Raises
+    ------
+    ArgumentError
+        Invalid options or no body.
+
+    Examples
+    --------
+    >>> from evrctl.hardware.rover import Rover
+    >>> rover = Rover(target="opening", opening_width=0.2, b=2.0, pan_radius=0.0, seed=1)
+    >>> res = clear(rover, body_width=0.254 / 2.0, seed=1)
+    >>> res.fits, res.action, round(res.opening_width * 2.0, 3)
+    (False, 'stop', 0.2)
+    """
+    bw = _body_width(body, body_width)
+    bc = _body_center(body, body_center)
+    for name, val in (("period", period), ("excitation_time", excitation_time),
+                      ("approach_speed", approach_speed), ("kp", kp), ("kd", kd),
+                      ("window", window), ("max_blind", max_blind), ("target_std", target_std),
+                      ("max_excitation_time", max_excitation_time)):
+        check_positive(name, val)
+    check_positive("derivative_filter", derivative_filter, allow_zero=True)
+    if margin is not None:
+        check_positive("margin", margin, allow_zero=True)
+    if stop_distance is not None:
+        check_positive("stop_distance", stop_distance)
+    if pass_distance is not None:
+        check_positive("pass_distance", pass_distance)
+    exc_fn = _excitation(excitation, amplitude, period)
+    lk = _leak_of(plant, leak)
+    bar = progress_bar(progress, excitation_time + 20.0, "clear")
+    drv = Driver(plant, leak=lk, max_blind=max_blind, progress=bar)
+    mopts = MeasureOptions(exc_fn, excitation_time, period,
+                           max(max_excitation_time, excitation_time), target_std, actuator_lag)
+    fit: BatchFit | None = None
+    status, message, reason = "ok", "", ""
+    fits, passed, action = False, False, "none"
+    m = math.nan
+    try:
+        drv.start(seed)
+        fit = measure(drv, mopts)
+        from evrctl.synthesis.contact import fits_through
+
+        ow, ow_s = fit.d_over_b, fit.d_over_b_std
+        m = 2.0 * ow_s if margin is None else float(margin)
+        dec = fits_through(bw, ow, m)
+        fits = dec.fits
+        reason = (f"opening {ow:.4g} +- {ow_s:.2g} vs body {bw:.4g} + margin {m:.2g}: "
+                  f"clearance {dec.clearance:.3g} embodied units")
+        if fits:
+            action = "pass"
+            pdist = pass_distance
+            opts = ApproachOptions(approach_speed, -3.0 * bw, kp, kd, derivative_filter,
+                                   float(lateral_sign), "sensor", 1.0, 0.2, extra_time=0.0,
+                                   lost_ok_below=max(2.0 * ow, 1e-9), lateral_goal=bc,
+                                   centre_tolerance=max((ow - bw) / 8.0, 1e-3 * ow))
+            out = approach(drv, fit, opts)
+            if out.reason == "contact":
+                status, message = "collided", f"contact at t = {out.contact_time:.2f} s"
+            else:
+                if pdist is None:
+                    last = out.last_distance if math.isfinite(out.last_distance) else 0.0
+                    pdist = max(last, 0.0) + 3.0 * bw
+                passed = _pass(drv, fit, approach_speed, pdist)
+                if not passed:
+                    status, message = "collided", "contact while passing through the opening"
+                else:
+                    message = f"passed through ({pdist:.3g} embodied units open loop)"
+        else:
+            action = "stop"
+            goal = 2.0 * bw if stop_distance is None else float(stop_distance)
+            opts = ApproachOptions(approach_speed, goal, kp, kd, derivative_filter,
+                                   float(lateral_sign), "sensor", 1.0, 0.2, extra_time=4.0,
+                                   lateral_goal=bc)
+            out = approach(drv, fit, opts)
+            if out.reason == "contact":
+                status, message = "collided", f"contact at t = {out.contact_time:.2f} s"
+            else:
+                message = f"stopped {out.last_distance:.3g} embodied units in front"
+    except TaskAbort as exc:
+        status, message = exc.status, exc.message
+    except EvrError as exc:
+        status, message = "plant_error", f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # a robot loop must end safely, never with a traceback
+        status, message = "error", f"{type(exc).__name__}: {exc}"
+    finally:
+        drv.stop()
+        if bar is not None:
+            bar.close()
+    rec = drv.rec
+    win: dict[str, Any] = {}
+    m_end = sum(1 for p in rec.phase if p == "measure") * drv.dt
+    nan = math.nan
+    if fit is not None:
+        t_seg, ua, tf, phi = rec.arrays("measure")
+        win = sliding_estimates(tf, phi, t_seg, ua, drv.dt, leak=fit.leak, tau=fit.tau,
+                                window=window)
+    return ClearResult(
+        status=status, message=message,
+        opening_width=fit.d_over_b if fit else nan,
+        opening_width_std=fit.d_over_b_std if fit else nan,
+        initial_distance=fit.initial_distance if fit else nan,
+        initial_distance_std=fit.initial_distance_std if fit else nan,
+        body_width=bw, margin=m, fits=fits, action=action, passed=passed, reason=reason,
+        excitation_time=m_end, timeline=Timeline.from_recorder(rec, win))
+
+
+def _pass(drv: Driver, fit: BatchFit, speed: float, distance: float) -> bool:
+    """Hold the embodied speed (open loop) for ``distance``; False on contact."""
+    sgn = math.copysign(1.0, fit.k)
+    dt = drv.dt
+    f = 1.0 - drv.leak * dt
+    # one step sets the emulated speed exactly (forward at `speed`, lateral zero)
+    u = ((-sgn * speed - f * drv.speed[0]) / dt, -f * drv.speed[1] / dt)
+    n = math.ceil(distance / speed / dt)
+    for _ in range(n):
+        try:
+            obs, _ = drv.step(u, "pass")
+        except TaskAbort:
+            if drv.last is None:
+                return False
+            obs = drv.last
+        if obs.contact:
+            return False
+        u = (drv.leak * drv.speed[0], drv.leak * drv.speed[1])
+        drv.rec.last_good_time = float(obs.t)  # blind by design while passing
+    return True
+
+
+# ---------------------------------------------------------------------- CLI
+def add_cli_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``evrctl clear`` (a simulated Rover facing an opening)."""
+    from evrctl.tasks.touch import add_cli_arguments as touch_args
+
+    touch_args(parser)
+    c = parser.add_argument_group("clearing")
+    c.add_argument("--opening", type=float, default=0.30, help="opening width (m)")
+    c.add_argument("--body-width", type=float, default=None,
+                   help="body width in embodied units (default: measure it with a left "
+                        "and a right touch first)")
+    c.add_argument("--pan-radius", type=float, default=0.0315,
+                   help="camera turning radius of the pan mount (m)")
+    c.add_argument("--touch-distance", type=float, default=0.75,
+                   help="distance of the touch targets used to measure the body (m)")
+    c.add_argument("--margin", type=float, default=None,
+                   help="extra clearance (embodied units; default 2 sigma of the opening)")
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    """Run ``evrctl clear``; exit 0 (decision carried out), 1 (failed), 2 (bad arguments).
+
+    ``--json`` prints schema ``evrctl.clear/1``: ``status``, ``message``,
+    ``estimates.opening_width.{value,std}``, ``decision.{fits,action,body_width,margin,
+    reason}``, ``outcome.passed``, ``body`` (the touches), ``truth`` and ``inputs``.
+    """
+    from evrctl.tasks.touch import make_rover, touch
+
+    show = not args.no_progress and not args.json
+    try:
+        body_info: dict[str, Any] = {}
+        if args.body_width is None:
+            extents = []
+            for i, side in enumerate(("left", "right")):
+                r = make_rover(args, approach=side, distance=args.touch_distance, target="target",
+                               pan_radius=args.pan_radius, seed=args.seed + 100 + i)
+                res = touch(r, seed=args.seed + 100 + i, progress=show)
+                body_info[side] = res.to_dict()
+                if not res.ok:
+                    print(f"evrctl clear: touch {side} failed: {res.message}", file=sys.stderr)
+                    return 1
+                extents.append(res.body_extent)
+            bw = extents[0] + extents[1]
+            centre = (extents[1] - extents[0]) / 2.0
+        else:
+            bw = args.body_width
+            centre = 0.0
+        rover = make_rover(args, target="opening", opening_width=args.opening,
+                           approach="front", pan_radius=args.pan_radius)
+        out = clear(rover, body_width=bw, body_center=centre, margin=args.margin, seed=args.seed,
+                    approach_speed=args.speed, excitation_time=args.excitation_time,
+                    amplitude=args.amplitude, progress=show)
+    except (ArgumentError, ValueError, TypeError) as exc:
+        print(f"evrctl clear: error: {exc}", file=sys.stderr)
+        return 2
+    b = float(args.b)
+    truth = {"opening_width": args.opening / b, "body_width": rover.body_width / b,
+             "fits": bool(rover.body_width < args.opening)}
+    final = rover.step([0.0, 0.0]).truth  # evaluation only, after the run
+    if args.json:
+        d = out.to_dict()
+        d["inputs"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(args).items()
+                       if not k.startswith("_") and k not in ("json", "plot", "no_progress")}
+        d["body"] = body_info
+        d["truth"] = dict(truth, passed=bool(final.get("passed", False)),
+                          collided=bool(final.get("collided", False)))
+        print(json.dumps(d, indent=2))
+    else:
+        print(out.summary())
+        err = 100.0 * (out.opening_width - truth["opening_width"]) / truth["opening_width"]
+        print(f"truth: opening {truth['opening_width']:.5g} (error {_fmt(err)} %), physical "
+              f"body width {truth['body_width']:.5g}, fits {truth['fits']}, passed "
+              f"{final.get('passed')}, collided {final.get('collided')}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        out.plot(truth={"opening_width": truth["opening_width"]}).savefig(args.plot, dpi=110)
+    return 0 if out.ok else 1
