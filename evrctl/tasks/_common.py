@@ -392,8 +392,7 @@ class Driver:
                 f = 1.0 - self.leak * self.dt
                 brake = (-f * self.speed[0] / self.dt, -f * self.speed[1] / self.dt)
                 self._raw(brake, "stop")
-            lat_steps = 10
-            for _ in range(lat_steps):
+            for _ in range(max(1, round(0.5 / self.dt))):  # 0.5 s of zero commands
                 self._raw((0.0, 0.0), "stop")
         except Exception:  # the stop must never raise
             pass
@@ -472,8 +471,8 @@ def measure(driver: Driver, opts: MeasureOptions) -> BatchFit:
             raise TaskAbort("frames_dropped",
                             f"only {tf.size} usable frames in {t_end:g} s of oscillation")
         if not np.any(ua != 0.0):
-            raise TaskAbort("not_exciting", "the oscillation applied no command (u = 0): "
-                                            "b/d is not identifiable")
+            raise TaskAbort("not_exciting", "the oscillation is not exciting: it applied no "
+                                            "command (u = 0), b/d is not identifiable")
         try:
             fit = fit_measurement(tf, phi, t_seg, ua, dt, leak=driver.leak, lag=opts.lag)
         except (np.linalg.LinAlgError, ValueError, EvrError) as exc:

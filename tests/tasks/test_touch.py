@@ -1,0 +1,236 @@
+"""Uncalibrated touching on the simulated Rover, against its ground truth."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import replace
+from typing import Any
+
+import matplotlib
+import numpy as np
+import pytest
+
+from evrctl.cli import main as cli_main
+from evrctl.exceptions import ArgumentError, PlantError
+from evrctl.hardware.base import Observation
+from evrctl.hardware.rover import Rover
+from evrctl.tasks.touch import TouchResult, measure_body, touch
+
+matplotlib.use("Agg")
+
+
+class Spy:
+    """Wraps a plant: logs truth per step (for the test only) and can inject faults."""
+
+    def __init__(self, plant: Rover, *, hide_truth: bool = False,
+                 lose_after: float | None = None, drop: tuple[float, float] | None = None,
+                 fail_at: float | None = None) -> None:
+        self.p = plant
+        self.dt = plant.dt
+        self.n_inputs = plant.n_inputs
+        self.leak = plant.leak
+        self.log: list[Mapping[str, Any]] = []
+        self.hide_truth = hide_truth
+        self.lose_after = lose_after
+        self.drop = drop
+        self.fail_at = fail_at
+
+    def _wrap(self, obs: Observation) -> Observation:
+        self.log.append(obs.truth)
+        if self.fail_at is not None and obs.t >= self.fail_at:
+            raise PlantError("device stopped answering")
+        if obs.has_frame:
+            if self.lose_after is not None and obs.t >= self.lose_after:
+                obs = replace(obs, phi=None, lost="target left the image", features={})
+            if self.drop is not None and self.drop[0] <= obs.t < self.drop[1]:
+                obs = replace(obs, phi=None, lost="frame dropped", features={})
+        if self.hide_truth:
+            obs = replace(obs, truth=_Forbidden())
+        return obs
+
+    def reset(self, seed: int | None = None) -> Observation:
+        self.log = []
+        return self._wrap(self.p.reset(seed))
+
+    def step(self, u: Any) -> Observation:
+        return self._wrap(self.p.step(u))
+
+    def close(self) -> None:
+        self.p.close()
+
+    def __enter__(self) -> Spy:
+        return self
+
+    def __exit__(self, *a: object) -> None:
+        self.close()
+
+
+class _Forbidden(Mapping[str, Any]):
+    def __getitem__(self, key: str) -> Any:
+        raise AssertionError(f"the task read obs.truth[{key!r}]")
+
+    def __iter__(self) -> Iterator[str]:
+        raise AssertionError("the task iterated obs.truth")
+
+    def __len__(self) -> int:
+        raise AssertionError("the task read obs.truth")
+
+
+def _assert_stopped(spy: Spy) -> None:
+    last = spy.log[-1]
+    assert last["u_commanded"] == (0.0, 0.0)
+    assert np.allclose(last["speed_command"], 0.0, atol=1e-9)
+    assert np.allclose(last["velocity"], 0.0, atol=0.01)
+
+
+@pytest.mark.parametrize(("b", "dist", "side"), [(0.5, 0.75, "left"), (1.0, 2.25, "right"),
+                                                  (2.0, 3.5, "left")])
+def test_touch_accuracy_projected(b: float, dist: float, side: str) -> None:
+    rover = Rover(b=b, distance=dist, approach=side, seed=4)
+    res = touch(rover, seed=4)
+    assert res.status == "ok", res.message
+    assert res.target_width == pytest.approx(0.15 / b, rel=3e-3)
+    assert res.body_extent == pytest.approx(rover.body_extent / b, rel=3e-3)
+    assert res.initial_distance == pytest.approx(dist / b, rel=3e-3)
+    assert res.actuator_lag == pytest.approx(rover.tau, rel=0.05)
+    # the 1-sigma is honest to within an order of magnitude of the actual error
+    assert abs(res.target_width - 0.15 / b) < 10 * res.target_width_std + 1e-4 / b
+
+
+def test_task_never_reads_truth() -> None:
+    spy = Spy(Rover(b=1.0, distance=1.0, approach="left", seed=2), hide_truth=True)
+    res = touch(spy, seed=2)
+    assert res.status == "ok", res.message
+
+
+@pytest.mark.parametrize("b", [0.5, 1.0, 2.0])
+def test_contact_at_commanded_embodied_speed(b: float) -> None:
+    spy = Spy(Rover(b=b, distance=1.5, approach="right", seed=1))
+    res = touch(spy, seed=1, approach_speed=0.3)
+    assert res.status == "ok" and res.contact_by == "sensor"
+    i = next(k for k, tr in enumerate(spy.log) if tr["contact"])
+    v = np.array([tr["velocity"][0] for tr in spy.log[i - 5:i - 1]]) / b
+    assert np.all(np.abs(v - 0.3) < 0.1 * 0.3), v
+    assert res.contact_speed == pytest.approx(0.3, rel=0.2)
+    # stable approach: no overshoot back away from the target, lateral stays centred
+    lat = np.array([tr["lateral"] for tr in spy.log[i - 50:i]])
+    assert np.all(np.abs(lat) < 0.01)
+
+
+def test_vision_contact_detection_matches_sensor() -> None:
+    a = touch(Rover(b=1.0, distance=1.5, seed=3), seed=3, contact="vision")
+    assert a.status == "ok" and a.contact_by == "vision"
+    assert a.body_extent == pytest.approx(Rover(seed=3).body_extent, rel=3e-3)
+
+
+def test_lateral_offset_is_centred() -> None:
+    spy = Spy(Rover(b=1.0, distance=1.5, lateral_offset=0.2, seed=5))
+    res = touch(spy, seed=5)
+    assert res.status == "ok"
+    assert abs(spy.log[-1]["lateral"]) < 0.01
+
+
+def test_lost_target_stops_safely() -> None:
+    spy = Spy(Rover(b=1.0, distance=1.5, seed=0), lose_after=12.0)
+    res = touch(spy, seed=0)
+    assert res.status == "target_lost"
+    assert "target left the image" in res.message
+    _assert_stopped(spy)
+    assert math.isfinite(res.target_width)  # the measurement phase is still reported
+
+
+def test_dropped_frame_burst_stops_safely() -> None:
+    spy = Spy(Rover(b=1.0, distance=1.5, seed=0), drop=(4.0, 5.0))
+    res = touch(spy, seed=0)
+    assert res.status == "frames_dropped"
+    _assert_stopped(spy)
+    # a short burst is tolerated
+    ok = touch(Spy(Rover(b=1.0, distance=1.5, seed=0), drop=(4.0, 4.3)), seed=0)
+    assert ok.status == "ok"
+    assert ok.target_width == pytest.approx(0.15, rel=3e-3)
+
+
+@pytest.mark.parametrize("exc", [lambda t: 0.0, lambda t: 1e-12 * math.cos(t)])
+def test_non_exciting_oscillation(exc: Any) -> None:
+    spy = Spy(Rover(b=1.0, distance=1.5, seed=0))
+    res = touch(spy, seed=0, excitation=exc)
+    assert res.status == "not_exciting"
+    assert "exciting" in res.message
+    _assert_stopped(spy)
+
+
+def test_plant_error_is_reported() -> None:
+    res = touch(Spy(Rover(seed=0), fail_at=3.0), seed=0)
+    assert res.status == "plant_error"
+    assert "device stopped answering" in res.message
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ArgumentError):
+        touch(Rover(seed=0), approach_speed=-1.0)
+    with pytest.raises(ArgumentError):
+        touch(Rover(seed=0), contact="telepathy")  # type: ignore[arg-type]
+
+
+def test_adaptive_excitation_extends_when_uncertain() -> None:
+    rover = Rover(b=0.5, distance=3.5, seed=7)
+    res = touch(rover, seed=7, amplitude=0.2, target_std=1e-4, max_excitation_time=16.0)
+    assert res.excitation_time == pytest.approx(16.0)
+    assert res.status == "ok"
+
+
+def test_measure_body_hull() -> None:
+    hull = measure_body(lambda d: Rover(b=2.0, distance=1.5, approach=d, seed=1),
+                        ("left", "right"), seed=1)
+    assert hull.width(0.0) == pytest.approx(0.191 / 2.0, rel=3e-3)
+
+
+def test_result_outputs() -> None:
+    res = touch(Rover(b=1.0, distance=1.0, seed=0), seed=0)
+    assert isinstance(res, TouchResult)
+    text = res.summary()
+    assert "target width" in text and "body extent" in text
+    d = res.to_dict(timeline=True)
+    s = json.dumps(d)
+    assert d["schema"] == "evrctl.touch/1"
+    assert d["estimates"]["target_width"]["value"] == pytest.approx(0.15, rel=3e-3)
+    assert "NaN" not in s
+    tl = res.timeline
+    assert tl.u.shape == (2, tl.t.size)
+    win = tl.window["d_over_b"]
+    assert np.nanmedian(np.abs(win / 0.15 - 1)) < 0.02  # paper's 3 s window estimates
+    fig = res.plot(truth={"target_width": 0.15, "body_extent": 0.0485})
+    assert len(fig.axes) == 10
+
+
+def test_cli_touch(capsys: pytest.CaptureFixture[str]) -> None:
+    code = cli_main(["touch", "--distance", "1.0", "--b", "2", "--json", "--seed", "1"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert out["status"] == "ok"
+    assert abs(out["errors_percent"]["target_width"]) < 0.3
+    assert out["truth"]["target_width"] == pytest.approx(0.075)
+    assert cli_main(["touch", "--distance", "-1"]) == 2
+
+
+def test_cli_touch_report(capsys: pytest.CaptureFixture[str], tmp_path: Any) -> None:
+    png = tmp_path / "touch.png"
+    code = cli_main(["touch", "--no-progress", "--plot", str(png)])
+    text = capsys.readouterr().out
+    assert code == 0 and png.exists()
+    assert "vs truth" in text
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("b", "dist", "limit"), [(0.5, 0.75, 0.305), (1.0, 0.75, 0.33),
+                                                  (1.0, 3.5, 1.8), (0.5, 3.5, 10.4)])
+def test_touch_accuracy_image(b: float, dist: float, limit: float) -> None:
+    errs = []
+    for seed in range(5):
+        rover = Rover(b=b, distance=dist, approach="left", render="image", seed=seed)
+        res = touch(rover, seed=seed)
+        assert res.status == "ok"
+        errs.append(100 * abs(res.target_width * b / 0.15 - 1))
+    assert float(np.mean(errs)) <= limit
