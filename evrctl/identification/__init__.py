@@ -2,10 +2,30 @@
 
 from __future__ import annotations
 
+from evrctl.identification.embodied import (
+    EmbodiedEstimate,
+    EstimateStd,
+    SlidingFit,
+    fit_biased,
+    fit_unbiased,
+    sliding_fit,
+)
+from evrctl.identification.excitation import ExcitationReport, excitation, excitation_signal
 from evrctl.identification.impulse import ImpulseEstimate, ImpulseStd, fit_impulse_response
+from evrctl.identification.streaming import SlidingWindowEstimator
 
 __all__ = [
+    "EmbodiedEstimate",
+    "EstimateStd",
+    "ExcitationReport",
     "ImpulseEstimate",
     "ImpulseStd",
+    "SlidingFit",
+    "SlidingWindowEstimator",
+    "excitation",
+    "excitation_signal",
+    "fit_biased",
     "fit_impulse_response",
+    "fit_unbiased",
+    "sliding_fit",
 ]

@@ -1,0 +1,1196 @@
+"""Embodied estimators for the double integrator: batch and vectorised sliding window.
+
+The camera gives ``Phi_W = x / d`` (position up to the unknown characteristic scale ``d``),
+the motor gives ``x'' = b u`` (acceleration up to the unknown gain ``b``). Over a window
+the position satisfies, for any origin ``t0``,
+
+.. math::
+
+    \\Phi_W(t) = \\frac{x(t_0)}{d} + (t - t_0) \\frac{v(t_0)}{d}
+                 + \\frac{b}{d} \\iint_{t_0} u ,
+
+which is linear in the unknowns ``x(t0)/d, v(t0)/d, b/d``: the unbiased form, eq.
+(embodieddoubleintestunbiased) of the paper (:func:`fit_unbiased`). Multiplying by ``d/b``
+gives eq. (embodieddoubleintest), where ``Phi_W`` is a regressor and the unknowns are the
+embodied-unit quantities ``d/b, x(t0)/b, v(t0)/b`` directly (:func:`fit_biased`; biased
+under zero-mean noise in ``Phi_W``, see the paper's Supplementary). Either way every
+estimate is reported in both units.
+
+Sign convention: ``phi`` is measured along the direction in which positive ``u``
+accelerates the camera. The estimate of ``b/d`` is signed: ``b/d < 0`` means that ``u``
+pushes toward decreasing ``phi`` (e.g. ``Phi_W = 1 / w`` of a target the robot approaches
+with positive ``u``); ``d/b`` then is negative too, and ``|d/b|`` is the target size in
+embodied units. Positions in embodied units are ``phi * d / b``
+(:meth:`EmbodiedEstimate.position`).
+
+The command enters only through exact double integrals of the held command on its own
+clock (:func:`evrctl.identification.signals.double_integral`), so camera and control
+clocks may differ and frames may be irregular or missing.
+
+Examples
+--------
+>>> import numpy as np
+>>> from evrctl.models import DoubleIntegrator
+>>> from evrctl.identification.embodied import fit_unbiased
+>>> t = np.arange(0.0, 3.0, 1 / 30)
+>>> u = 1.0966 * np.cos(2 * np.pi * t / 3)
+>>> x = DoubleIntegrator(b=2.0).simulate(t, u, x0=[1.5, 0.0]).outputs[0]
+>>> est = fit_unbiased(t, x / 0.15, u)          # d = 0.15 (a 15 cm target)
+>>> round(est.d_over_b, 9), round(est.x0_over_b, 9)
+(0.075, 0.75)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from evrctl.exceptions import ArgumentError, EvrError, ExcitationError, ShapeError
+from evrctl.identification.excitation import (
+    DEFAULT_THRESHOLD,
+    ExcitationReport,
+    _check_threshold,
+    _report_from_regressors,
+)
+from evrctl.identification.signals import (
+    Hold,
+    as_signals,
+    as_time,
+    double_integral,
+    drop_nonfinite,
+    integrals,
+)
+
+__all__ = [
+    "EmbodiedEstimate",
+    "EstimateStd",
+    "SlidingFit",
+    "fit_biased",
+    "fit_unbiased",
+    "sliding_fit",
+]
+
+FloatArray = NDArray[np.float64]
+Value = float | FloatArray
+Reference = Literal["start", "end"] | float
+Method = Literal["unbiased", "biased"]
+
+_FIELDS = ("b_over_d", "d_over_b", "x0_over_d", "v0_over_d", "x0_over_b", "v0_over_b")
+#: Relative tolerance on the window length when deciding which frames lie inside it.
+WINDOW_RTOL = 1e-9
+
+
+def _window_threshold(t_end: float, window: float) -> float:
+    """Frames with ``t > _window_threshold(t_end, window)`` are in the trailing window."""
+    return t_end - window * (1.0 - WINDOW_RTOL)
+
+
+def _check_hold(hold: str) -> None:
+    if hold not in ("zoh", "linear"):
+        raise ArgumentError("hold", None, f"hold must be 'zoh' or 'linear', got {hold!r}")
+
+
+def _as_value(x: FloatArray) -> Value:
+    return float(x[0]) if x.size == 1 else np.asarray(x, dtype=np.float64)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return [_jsonable(v) for v in x.tolist()] if x.ndim else _jsonable(float(x))
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        return v if np.isfinite(v) else ("nan" if np.isnan(v) else ("inf" if v > 0 else "-inf"))
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    return x
+
+
+# ------------------------------------------------------------------------------ results
+
+
+@dataclass(frozen=True)
+class EstimateStd:
+    """1-sigma uncertainty of every field of an :class:`EmbodiedEstimate`.
+
+    Least-squares covariance from the residuals (``s^2 (A^T A)^{-1}``, ``s^2 = RSS / (N -
+    p)``) of the solved parameters, propagated to the derived ratios by the delta method.
+    NaN when there are no residual degrees of freedom.
+
+    Examples
+    --------
+    >>> s = EstimateStd(0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+    >>> s.to_dict()["d_over_b"]
+    0.2
+    """
+
+    b_over_d: float
+    d_over_b: float
+    x0_over_d: Value
+    v0_over_d: Value
+    x0_over_b: Value
+    v0_over_b: Value
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary of the six standard deviations."""
+        return {k: _jsonable(getattr(self, k)) for k in _FIELDS}
+
+
+@dataclass(frozen=True)
+class EmbodiedEstimate:
+    """Embodied estimate of a double integrator over one window.
+
+    Attributes
+    ----------
+    b_over_d, d_over_b : float
+        Signed ratio of the actuator gain to the visual scale, and its reciprocal (the
+        visual scale, e.g. the target width, in embodied units of ``u``).
+    x0_over_d, v0_over_d, x0_over_b, v0_over_b : float or ndarray (n_axes,)
+        Position and velocity at the reference time ``t_ref``, in units of ``d`` and in
+        embodied units.
+    t_ref : float
+        Reference time of the state fields.
+    method : {"unbiased", "biased"}
+        Which equation was solved.
+    std : EstimateStd
+        1-sigma of every field.
+    excitation : ExcitationReport
+        Excitation of the window.
+    residual_rms : float
+        RMS of ``phi - predicted phi`` over the window.
+    fit_percent : float
+        ``100 (1 - ||phi - phi_hat|| / ||phi - mean(phi)||)`` (MATLAB ``compare``).
+    n_samples, n_dropped : int
+        Frames used and frames dropped as non-finite.
+    n_axes : int
+        Number of axes fitted jointly with one ``b/d``.
+    t_start, t_end : float
+        Time span of the frames used.
+    hold : {"zoh", "linear"}
+        Command interpolation used.
+    covariance : ndarray
+        Covariance of the solved parameters at ``t_ref`` (order ``[b/d, x/d, v/d]`` per
+        axis for the unbiased form, ``[d/b, x/b, v/b]`` for the biased one).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 2.0, 61)
+    >>> u = np.sin(3 * t)
+    >>> phi = 2.0 + 0.5 * t + 4.0 * double_integral(t, u, t, t0=0.0)[0]
+    >>> est = fit_unbiased(t, phi, u, reference="start")
+    >>> round(est.b_over_d, 9), round(est.x0_over_b, 9), round(est.v0_over_b, 9)
+    (4.0, 0.5, 0.125)
+    >>> round(float(est.position(3.0)), 9)   # phi = 3 is 0.75 embodied units
+    0.75
+    """
+
+    b_over_d: float
+    d_over_b: float
+    x0_over_d: Value
+    v0_over_d: Value
+    x0_over_b: Value
+    v0_over_b: Value
+    t_ref: float
+    method: str
+    std: EstimateStd
+    excitation: ExcitationReport
+    residual_rms: float
+    fit_percent: float
+    n_samples: int
+    n_dropped: int
+    n_axes: int = 1
+    t_start: float = float("nan")
+    t_end: float = float("nan")
+    hold: str = "zoh"
+    covariance: FloatArray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    _t_u: FloatArray | None = field(default=None, repr=False, compare=False)
+    _u: FloatArray | None = field(default=None, repr=False, compare=False)
+    _t: FloatArray | None = field(default=None, repr=False, compare=False)
+    _phi: FloatArray | None = field(default=None, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ use
+    def predict(self, t: ArrayLike) -> FloatArray:
+        """Fitted ``Phi_W`` at times ``t`` (the model of the window, extrapolated).
+
+        ``Phi_W(t) = x/d + (t - t_ref) v/d + (b/d) ∬_{t_ref} u`` with the stored command.
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+
+        Returns
+        -------
+        ndarray, shape (N,) for one axis, (n_axes, N) otherwise
+
+        Raises
+        ------
+        EvrError
+            For estimates without a stored command record (streaming estimates).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> t = np.linspace(0.0, 2.0, 61); u = np.sin(3 * t)
+        >>> phi = 1.0 + 2.0 * double_integral(t, u, t, t0=0.0)[0]
+        >>> est = fit_unbiased(t, phi, u)
+        >>> bool(np.allclose(est.predict(t), phi, atol=1e-10))
+        True
+        """
+        if self._t_u is None or self._u is None:
+            raise EvrError(
+                "predict() needs the command record; this estimate was produced without one "
+                "(SlidingWindowEstimator). Use fit_unbiased on the window, or position(phi)."
+            )
+        tq = np.asarray(t, dtype=np.float64).ravel()
+        hold: Hold = "linear" if self.hold == "linear" else "zoh"
+        J = double_integral(self._t_u, self._u, tq, t0=self.t_ref, hold=hold)
+        xd = np.atleast_1d(np.asarray(self.x0_over_d, dtype=np.float64))[:, np.newaxis]
+        vd = np.atleast_1d(np.asarray(self.v0_over_d, dtype=np.float64))[:, np.newaxis]
+        out = xd + (tq - self.t_ref) * vd + self.b_over_d * J
+        return out[0] if self.n_axes == 1 else out
+
+    def position(self, *args: ArrayLike) -> FloatArray | float:
+        """Position in embodied units from a new frame: ``phi * d / b``.
+
+        Call as ``position(phi)`` or ``position(t, phi)`` (``t`` is accepted for symmetry
+        with :meth:`predict` and only checked for matching length).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> t = np.linspace(0.0, 2.0, 61); u = np.sin(3 * t)
+        >>> est = fit_unbiased(t, 1.0 + 2.0 * double_integral(t, u, t, t0=0.0)[0], u)
+        >>> round(float(est.position(4.0)), 9), round(float(est.position(0.0, 4.0)), 9)
+        (2.0, 2.0)
+        """
+        if len(args) == 1:
+            phi = args[0]
+        elif len(args) == 2:
+            tq, phi = args
+            n_t, shp = np.size(tq), np.shape(phi)
+            if n_t != 1 and (len(shp) == 0 or shp[-1] != n_t):
+                raise ShapeError("t", None, f"t has {n_t} samples but phi has shape {shp}")
+        else:
+            raise ArgumentError("phi", None, "position() takes phi or (t, phi)")
+        p = np.asarray(phi, dtype=np.float64)
+        out = p * self.d_over_b
+        return float(out) if out.ndim == 0 else out
+
+    # ------------------------------------------------------------------ reporting
+    def summary(self) -> str:
+        """Text table of the estimate with 1-sigma uncertainties.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> t = np.linspace(0.0, 2.0, 61); u = np.sin(3 * t)
+        >>> est = fit_unbiased(t, 1.0 + 2.0 * double_integral(t, u, t, t0=0.0)[0], u)
+        >>> print(est.summary())  # doctest: +ELLIPSIS
+        EmbodiedEstimate (unbiased, 61 frames, 0 dropped, t_ref = 0 s)
+        ...
+        """
+        lines = [
+            f"EmbodiedEstimate ({self.method}, {self.n_samples} frames, {self.n_dropped} "
+            f"dropped, t_ref = {self.t_ref:.6g} s)",
+            f"  {'field':<12}{'value':>16}{'1-sigma':>14}",
+        ]
+        for k in _FIELDS:
+            vals = np.atleast_1d(np.asarray(getattr(self, k), dtype=np.float64))
+            sds = np.atleast_1d(np.asarray(getattr(self.std, k), dtype=np.float64))
+            for i, (v, s) in enumerate(zip(vals, sds, strict=True)):
+                name = k if vals.size == 1 else f"{k}[{i}]"
+                lines.append(f"  {name:<12}{v:>16.8g}{s:>14.3g}")
+        lines.append(
+            f"  residual rms {self.residual_rms:.3g}, fit {self.fit_percent:.2f} %, "
+            f"excitation {self.excitation.min_eigenvalue:.3g} "
+            f"({'ok' if self.excitation.ok else 'NOT exciting'})"
+        )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary (fields, std, excitation, fit figures).
+
+        Examples
+        --------
+        >>> import json, numpy as np
+        >>> t = np.linspace(0.0, 2.0, 61); u = np.sin(3 * t)
+        >>> est = fit_unbiased(t, 1.0 + 2.0 * double_integral(t, u, t, t0=0.0)[0], u)
+        >>> isinstance(json.dumps(est.to_dict()), str)
+        True
+        """
+        out: dict[str, Any] = {k: _jsonable(getattr(self, k)) for k in _FIELDS}
+        out.update(
+            t_ref=float(self.t_ref),
+            method=self.method,
+            std=self.std.to_dict(),
+            excitation=self.excitation.to_dict(),
+            residual_rms=_jsonable(self.residual_rms),
+            fit_percent=_jsonable(self.fit_percent),
+            n_samples=int(self.n_samples),
+            n_dropped=int(self.n_dropped),
+            n_axes=int(self.n_axes),
+            t_start=_jsonable(self.t_start),
+            t_end=_jsonable(self.t_end),
+            hold=self.hold,
+            covariance=_jsonable(np.asarray(self.covariance)),
+        )
+        return out
+
+    def plot(self) -> Any:
+        """Measured vs fitted ``Phi_W`` and the residuals; returns the Figure.
+
+        Examples
+        --------
+        >>> import matplotlib; matplotlib.use("Agg")
+        >>> import numpy as np
+        >>> t = np.linspace(0.0, 2.0, 61); u = np.sin(3 * t)
+        >>> est = fit_unbiased(t, 1.0 + 2.0 * double_integral(t, u, t, t0=0.0)[0], u)
+        >>> len(est.plot().axes)
+        2
+        """
+        import matplotlib.pyplot as plt
+
+        if self._t is None or self._phi is None:
+            raise EvrError("plot() needs the frames; this estimate was produced without them")
+        fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+        fit = np.atleast_2d(self.predict(self._t))
+        for j in range(self._phi.shape[0]):
+            ax1.plot(self._t, self._phi[j], ".", ms=3, label=f"measured Φ_W[{j}]")
+            ax1.plot(self._t, fit[j], "-", label=f"fitted Φ_W[{j}]")
+            ax2.plot(self._t, self._phi[j] - fit[j], ".", ms=3)
+        ax1.set_ylabel("Φ_W")
+        ax1.legend(loc="best", fontsize="small")
+        ax1.set_title(
+            f"{self.method}: d/b = {self.d_over_b:.4g} ± {self.std.d_over_b:.2g}, "
+            f"fit {self.fit_percent:.1f} %"
+        )
+        ax2.set_ylabel("residual")
+        ax2.set_xlabel("t (s)")
+        fig.tight_layout()
+        return fig
+
+
+# ------------------------------------------------------------------------------ batch
+
+
+def _prepare(
+    t: ArrayLike,
+    phi: ArrayLike,
+    u: ArrayLike,
+    t_u: ArrayLike | None,
+    hold: str,
+    max_dropped: int | float | None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int]:
+    _check_hold(hold)
+    tt = as_time(t, "t")
+    ph = as_signals(phi, tt.size, "phi", finite=False)
+    if t_u is None:
+        uu = as_signals(u, tt.size, "u")
+        tu = tt
+    else:
+        tu = as_time(t_u, "t_u")
+        uu = as_signals(u, tu.size, "u")
+    if uu.shape[0] != ph.shape[0]:
+        raise ShapeError(
+            "u",
+            None,
+            f"u has {uu.shape[0]} signals but phi has {ph.shape[0]} axes (one command per axis)",
+        )
+    tk, pk, n_drop = drop_nonfinite(tt, ph, max_dropped=max_dropped, x_name="phi")
+    return tk, pk, tu, uu, n_drop
+
+
+def _reference_time(reference: Reference, t: FloatArray) -> float:
+    if isinstance(reference, str):
+        if reference == "start":
+            return float(t[0])
+        if reference == "end":
+            return float(t[-1])
+        raise ArgumentError(
+            "reference", None, f"reference must be 'start', 'end' or a time, got {reference!r}"
+        )
+    r = float(reference)
+    if not np.isfinite(r):
+        raise ArgumentError("reference", None, f"reference time must be finite, got {r}")
+    return r
+
+
+def _solve_ls(A: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    """Column-scaled QR least squares: ``theta``, ``(A^T A)^{-1}``, RSS."""
+    from scipy.linalg import solve_triangular
+
+    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
+    if np.any(norms == 0):
+        raise ExcitationError(
+            "the regressors are rank deficient (a zero column): the window does not excite "
+            "the model",
+            figure=0.0,
+            threshold=DEFAULT_THRESHOLD,
+        )
+    As = A / norms
+    Q, R = np.linalg.qr(As)
+    d = np.abs(np.diag(R))
+    if d.min() <= 1e-13 * d.max():
+        raise ExcitationError(
+            f"the regressors are rank deficient (relative pivot {d.min() / d.max():.2g}): the "
+            "window does not excite the model",
+            figure=float(d.min() / d.max()) ** 2,
+            threshold=DEFAULT_THRESHOLD,
+        )
+    ths = solve_triangular(R, Q.T @ y)
+    Rinv = solve_triangular(R, np.eye(R.shape[0]))
+    inv = (Rinv @ Rinv.T) / np.outer(norms, norms)
+    theta = ths / norms
+    r = y - A @ theta
+    return theta, inv, float(r @ r)
+
+
+def _ratio_std(
+    s: float, X: FloatArray, V: FloatArray, cov: FloatArray, n_axes: int
+) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Values and 1-sigma of ``1/s``, ``X/s``, ``V/s`` (delta method); also std of s, X, V."""
+    var = np.diag(cov)
+    sd_s = float(np.sqrt(max(var[0], 0.0))) if np.isfinite(var[0]) else float("nan")
+    sd_inv = sd_s / s**2
+    ix = 1 + 2 * np.arange(n_axes)
+    iv = ix + 1
+    sd_X = np.sqrt(np.maximum(var[ix], 0.0))
+    sd_V = np.sqrt(np.maximum(var[iv], 0.0))
+
+    def ratio_sd(val: FloatArray, idx: NDArray[np.intp]) -> FloatArray:
+        v = var[idx] / s**2 - 2 * val * cov[idx, 0] / s**3 + val**2 * var[0] / s**4
+        return np.asarray(np.sqrt(np.maximum(v, 0.0)), dtype=np.float64)
+
+    return sd_inv, sd_X, sd_V, ratio_sd(X, ix), ratio_sd(V, iv), np.array([sd_s])
+
+
+def _fit(
+    t: ArrayLike,
+    phi: ArrayLike,
+    u: ArrayLike,
+    t_u: ArrayLike | None,
+    hold: Hold,
+    reference: Reference,
+    check: bool,
+    max_dropped: int | float | None,
+    threshold: float,
+    method: str,
+) -> EmbodiedEstimate:
+    thr = _check_threshold(threshold)
+    tt, ph, tu, uu, n_drop = _prepare(t, phi, u, t_u, hold, max_dropped)
+    n_axes, n = ph.shape
+    p = 2 * n_axes + 1
+    mid = (n - 1) // 2
+    a = float(tt[mid])
+    tau = tt - a
+    J = double_integral(tu, uu, tt, t0=a, hold=hold)
+    rep = _report_from_regressors(tau, J, a, thr)
+    if n < p or (check and not rep.ok):
+        rep.raise_if_not_ok()
+    r = _reference_time(reference, tt)
+    K_r = integrals(tu, uu, [r], t0=a, hold=hold, order=1)[:, 0]
+    J_r = double_integral(tu, uu, [r], t0=a, hold=hold)[:, 0]
+    A = np.zeros((n_axes * n, p))
+    for j in range(n_axes):
+        rows = slice(j * n, (j + 1) * n)
+        A[rows, 0] = J[j] if method == "unbiased" else ph[j]
+        sign = 1.0 if method == "unbiased" else -1.0
+        A[rows, 1 + 2 * j] = sign
+        A[rows, 2 + 2 * j] = sign * tau
+    y = ph.ravel() if method == "unbiased" else J.ravel()
+    theta, inv, rss = _solve_ls(A, y)
+    dof = A.shape[0] - p
+    s2 = rss / dof if dof > 0 else float("nan")
+    cov_a = s2 * inv
+    # transfer the state from the anchor a to the reference r (linear in theta)
+    M = np.eye(p)
+    offset = np.zeros(p)
+    for j in range(n_axes):
+        ix, iv = 1 + 2 * j, 2 + 2 * j
+        M[ix, iv] = r - a
+        if method == "unbiased":
+            M[ix, 0] = J_r[j]
+            M[iv, 0] = K_r[j]
+        else:
+            offset[ix] = J_r[j]
+            offset[iv] = K_r[j]
+    th_r = M @ theta + offset
+    cov_r = M @ cov_a @ M.T
+    s = float(th_r[0])
+    X = th_r[1::2][:n_axes]
+    V = th_r[2::2][:n_axes]
+    sd_inv, sd_X, sd_V, sd_Xr, sd_Vr, sd_s = _ratio_std(s, X, V, cov_r, n_axes)
+    # fitted phi on the frames (phi units for both methods)
+    if method == "unbiased":
+        fit = theta[1::2][:n_axes, None] + theta[2::2][:n_axes, None] * tau + theta[0] * J
+    else:
+        fit = (J + theta[1::2][:n_axes, None] + theta[2::2][:n_axes, None] * tau) / theta[0]
+    res = ph - fit
+    rms = float(np.sqrt(np.mean(res**2)))
+    den = float(np.linalg.norm(ph - ph.mean(axis=1, keepdims=True)))
+    fitp = 100.0 * (1.0 - float(np.linalg.norm(res)) / den) if den > 0 else float("nan")
+    if method == "unbiased":
+        vals = dict(
+            b_over_d=s,
+            d_over_b=1.0 / s,
+            x0_over_d=_as_value(X),
+            v0_over_d=_as_value(V),
+            x0_over_b=_as_value(X / s),
+            v0_over_b=_as_value(V / s),
+        )
+        std = EstimateStd(
+            b_over_d=float(sd_s[0]),
+            d_over_b=sd_inv,
+            x0_over_d=_as_value(sd_X),
+            v0_over_d=_as_value(sd_V),
+            x0_over_b=_as_value(sd_Xr),
+            v0_over_b=_as_value(sd_Vr),
+        )
+    else:
+        vals = dict(
+            b_over_d=1.0 / s,
+            d_over_b=s,
+            x0_over_d=_as_value(X / s),
+            v0_over_d=_as_value(V / s),
+            x0_over_b=_as_value(X),
+            v0_over_b=_as_value(V),
+        )
+        std = EstimateStd(
+            b_over_d=sd_inv,
+            d_over_b=float(sd_s[0]),
+            x0_over_d=_as_value(sd_Xr),
+            v0_over_d=_as_value(sd_Vr),
+            x0_over_b=_as_value(sd_X),
+            v0_over_b=_as_value(sd_V),
+        )
+    return EmbodiedEstimate(
+        **vals,  # type: ignore[arg-type]
+        t_ref=r,
+        method=method,
+        std=std,
+        excitation=rep,
+        residual_rms=rms,
+        fit_percent=fitp,
+        n_samples=n,
+        n_dropped=n_drop,
+        n_axes=n_axes,
+        t_start=float(tt[0]),
+        t_end=float(tt[-1]),
+        hold=hold,
+        covariance=cov_r,
+        _t_u=tu,
+        _u=uu,
+        _t=tt,
+        _phi=ph,
+    )
+
+
+def fit_unbiased(
+    t: ArrayLike,
+    phi: ArrayLike,
+    u: ArrayLike,
+    t_u: ArrayLike | None = None,
+    *,
+    hold: Hold = "zoh",
+    reference: Reference = "start",
+    check: bool = True,
+    max_dropped: int | float | None = None,
+    threshold: float = DEFAULT_THRESHOLD,
+) -> EmbodiedEstimate:
+    """Unbiased embodied estimate, eq. (embodieddoubleintestunbiased) of the paper.
+
+    Solves ``min Σ (Phi_W(t_i) - x0/d - (t_i - t0) v0/d - (b/d) ∬_{t0} u)^2`` by
+    column-scaled QR least squares (``Phi_W`` is the dependent variable, so zero-mean
+    noise in it leaves ``b/d, x0/d, v0/d`` unbiased); the embodied-unit fields are the
+    ratios ``d/b = 1/(b/d)``, ``x0/b = (x0/d)/(b/d)``, ``v0/b``.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Frame times, strictly increasing (irregular spacing is fine).
+    phi : array_like, shape (N,) or (n_axes, N)
+        ``Phi_W`` per frame, measured along the direction in which positive ``u``
+        accelerates the camera; NaN/inf frames (lost target) are dropped and counted.
+        Several axes share one ``b/d`` (``B = b I``) and get their own ``x0, v0``.
+    u : array_like, shape (M,) or (n_axes, M)
+        Commands (embodied units of acceleration), on ``t_u`` or, if ``t_u`` is None, on
+        ``t``.
+    t_u : array_like, shape (M,), optional
+        Control sample times (own clock); the command is zero before ``t_u[0]``, held
+        between samples (``hold``) and after the last one.
+    hold : {"zoh", "linear"}
+        Zero-order hold (default) or linear interpolation of ``u``.
+    reference : "start", "end" or float
+        Time at which ``x0``, ``v0`` are reported (first frame, last frame, or any time).
+    check : bool
+        Raise :class:`ExcitationError` when the window is not exciting (default True).
+    max_dropped : int or float, optional
+        Largest number (or fraction, if a float in (0, 1)) of non-finite frames accepted.
+    threshold : float
+        Excitation threshold on the minimum eigenvalue of the normalised Gram matrix.
+
+    Returns
+    -------
+    EmbodiedEstimate
+
+    Raises
+    ------
+    ExcitationError
+        Zero or constant-velocity input in the window, or too few frames (message gives
+        the figure and the threshold).
+    ShapeError, NonFiniteError, NonIncreasingTimeError, ArgumentError
+        Bad arguments (too many dropped frames raises :class:`ArgumentError`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from evrctl.models import DoubleIntegrator
+    >>> t_u = np.arange(0.0, 4.0, 0.02)                  # 50 Hz commands
+    >>> u = 1.0966 * np.cos(2 * np.pi * t_u / 3)
+    >>> tf = np.arange(0.0, 4.0, 1 / 30) + 0.004         # 30 fps camera, other clock
+    >>> res = DoubleIntegrator(b=0.5).simulate(t_u, u, x0=[-1.0, 0.1])
+    >>> x = np.interp(tf, t_u, res.outputs[0])  # doctest: +SKIP
+    >>> from evrctl.identification.signals import double_integral
+    >>> x = -1.0 + 0.1 * tf + 0.5 * double_integral(t_u, u, tf, t0=0.0)[0]
+    >>> est = fit_unbiased(tf, x / 0.15, u, t_u, reference=0.0)
+    >>> round(est.d_over_b, 9), round(est.x0_over_b, 9), round(est.v0_over_b, 9)
+    (0.3, -2.0, 0.2)
+    """
+    return _fit(t, phi, u, t_u, hold, reference, check, max_dropped, threshold, "unbiased")
+
+
+def fit_biased(
+    t: ArrayLike,
+    phi: ArrayLike,
+    u: ArrayLike,
+    t_u: ArrayLike | None = None,
+    *,
+    hold: Hold = "zoh",
+    reference: Reference = "start",
+    check: bool = True,
+    max_dropped: int | float | None = None,
+    threshold: float = DEFAULT_THRESHOLD,
+) -> EmbodiedEstimate:
+    """Embodied-unit estimate, eq. (embodieddoubleintest) of the paper.
+
+    Solves ``min Σ (Phi_W(t_i) d/b - x0/b - (t_i - t0) v0/b - ∬_{t0} u)^2`` for
+    ``d/b, x0/b, v0/b`` directly. ``Phi_W`` is a regressor here, so noise in it biases
+    ``d/b`` toward zero (attenuation); prefer :func:`fit_unbiased`. Parameters, returns
+    and errors as :func:`fit_unbiased`; ``std`` is the least-squares covariance in units of
+    ``∬u`` (first-order correct for small noise in ``Phi_W``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from evrctl.identification.signals import double_integral
+    >>> t = np.arange(0.0, 3.0, 1 / 30); u = np.cos(2 * np.pi * t / 3)
+    >>> phi = (2.0 + 0.5 * double_integral(t, u, t, t0=0.0)[0]) / 0.15
+    >>> est = fit_biased(t, phi, u)
+    >>> round(est.d_over_b, 9), round(est.x0_over_b, 9)
+    (0.3, 4.0)
+    """
+    return _fit(t, phi, u, t_u, hold, reference, check, max_dropped, threshold, "biased")
+
+
+# ------------------------------------------------------------------------------ sliding
+
+
+@dataclass(frozen=True)
+class SlidingFit:
+    """Estimates over the trailing window at every frame (:func:`sliding_fit`).
+
+    Arrays have one entry per input frame; they are NaN where the window is too short, has
+    fewer than ``min_sample_ratio`` of the expected frames, is not exciting, or the frame
+    itself was dropped. State fields are at the current frame (``reference="end"``).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+    b_over_d, d_over_b, x_over_d, v_over_d, x_over_b, v_over_b : ndarray (N,)
+    b_over_d_std, d_over_b_std : ndarray (N,)
+        1-sigma (least-squares covariance from the window's residuals).
+    excitation : ndarray (N,)
+        Minimum eigenvalue of the window's normalised Gram matrix (see
+        :func:`~evrctl.identification.excitation.excitation`).
+    n_frames : ndarray of int (N,)
+        Frames in the window.
+    window_start : ndarray of int (N,)
+        Index (into the input arrays) of the first frame of the window.
+    valid : ndarray of bool (N,)
+    window, expected_rate, min_sample_ratio, threshold : float
+    method : str
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0.0, 6.0, 1 / 30); u = np.cos(2 * np.pi * t / 3)
+    >>> phi = 10.0 - 2.0 * double_integral(t, u, t, t0=0.0)[0]
+    >>> sf = sliding_fit(t, phi, u, window=3.0)
+    >>> int(sf.valid.sum()), round(float(sf.b_over_d[-1]), 9)
+    (95, -2.0)
+    """
+
+    t: FloatArray
+    b_over_d: FloatArray
+    d_over_b: FloatArray
+    x_over_d: FloatArray
+    v_over_d: FloatArray
+    x_over_b: FloatArray
+    v_over_b: FloatArray
+    b_over_d_std: FloatArray
+    d_over_b_std: FloatArray
+    excitation: FloatArray
+    n_frames: NDArray[np.int64]
+    window_start: NDArray[np.int64]
+    valid: NDArray[np.bool_]
+    window: float
+    expected_rate: float
+    min_sample_ratio: float
+    threshold: float
+    method: str
+
+    def summary(self) -> str:
+        """Text summary (validity and the last valid estimate).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> t = np.arange(0.0, 6.0, 1 / 30); u = np.cos(2 * np.pi * t / 3)
+        >>> phi = 10.0 - 2.0 * double_integral(t, u, t, t0=0.0)[0]
+        >>> print(sliding_fit(t, phi, u).summary())  # doctest: +ELLIPSIS
+        SlidingFit (unbiased, window 3 s, ...
+        """
+        ok = np.flatnonzero(self.valid)
+        lines = [
+            f"SlidingFit ({self.method}, window {self.window:g} s, expected "
+            f"{self.expected_rate:.4g} fps, min ratio {self.min_sample_ratio:g})",
+            f"  frames {self.t.size}, valid windows {ok.size}",
+        ]
+        if ok.size:
+            i = int(ok[-1])
+            lines += [
+                f"  last valid at t = {self.t[i]:.6g} s:",
+                f"    b/d = {self.b_over_d[i]:.8g} ± {self.b_over_d_std[i]:.3g}",
+                f"    d/b = {self.d_over_b[i]:.8g} ± {self.d_over_b_std[i]:.3g}",
+                f"    x/b = {self.x_over_b[i]:.8g}, v/b = {self.v_over_b[i]:.8g}",
+            ]
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary of all arrays (NaN as the string "nan").
+
+        Examples
+        --------
+        >>> import json, numpy as np
+        >>> t = np.arange(0.0, 4.0, 1 / 30); u = np.cos(2 * np.pi * t / 3)
+        >>> sf = sliding_fit(t, 1.0 + double_integral(t, u, t, t0=0.0)[0], u)
+        >>> isinstance(json.dumps(sf.to_dict()), str)
+        True
+        """
+        return {k: _jsonable(v) for k, v in self.__dict__.items()}
+
+    def plot(self) -> Any:
+        """The paper's measurement-phase figure: width ``|d/b|``, distance ``x/b`` and
+        velocity ``v/b`` (embodied units) over time, with 1-sigma bands for the width.
+
+        Examples
+        --------
+        >>> import matplotlib; matplotlib.use("Agg")
+        >>> import numpy as np
+        >>> t = np.arange(0.0, 4.0, 1 / 30); u = np.cos(2 * np.pi * t / 3)
+        >>> sf = sliding_fit(t, 1.0 + double_integral(t, u, t, t0=0.0)[0], u)
+        >>> len(sf.plot().axes)
+        3
+        """
+        import matplotlib.pyplot as plt
+
+        fig, axs = plt.subplots(3, 1, sharex=True, figsize=(7, 6))
+        w = np.abs(self.d_over_b)
+        axs[0].plot(self.t, w, "-", label="|d/b|")
+        axs[0].fill_between(
+            self.t, w - self.d_over_b_std, w + self.d_over_b_std, alpha=0.3, label="± 1σ"
+        )
+        axs[0].set_ylabel("width (embodied)")
+        axs[0].legend(loc="best", fontsize="small")
+        axs[1].plot(self.t, self.x_over_b, "-")
+        axs[1].set_ylabel("distance x/b")
+        axs[2].plot(self.t, self.v_over_b, "-")
+        axs[2].set_ylabel("velocity v/b")
+        axs[2].set_xlabel("t (s)")
+        axs[0].set_title(f"sliding {self.method} fit, {self.window:g} s window")
+        fig.tight_layout()
+        return fig
+
+
+def _frame_increments(
+    tu: FloatArray, uu: FloatArray, t: FloatArray, hold: str
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Exact local increments of the command integrals between consecutive frames.
+
+    For frame interval ``i`` (from ``t[i-1]`` to ``t[i]``), ``d1[i] = ∫ u`` and
+    ``d2[i] = ∫ (t[i] - s) u(s) ds`` (the double integral from ``t[i-1]`` with zero
+    state), and ``nz[i]`` counts the pieces on which ``u`` is not identically zero.
+    Index 0 is zero. Each entry is computed locally (no global accumulation), so an
+    hour-long log loses no precision.
+    """
+    n = t.size
+    d1 = np.zeros(n)
+    d2 = np.zeros(n)
+    nz = np.zeros(n, dtype=np.int64)
+    if n < 2:
+        return d1, d2, nz
+    m = tu.size
+    inner = tu[(tu > t[0]) & (tu < t[-1])]
+    pts = np.union1d(t, inner)
+    p0 = pts[:-1]
+    p1 = pts[1:]
+    L = p1 - p0
+    fi = np.searchsorted(t, p0, side="right")
+    k = np.searchsorted(tu, p0, side="right") - 1
+    before = k < 0
+    kc = np.clip(k, 0, m - 1)
+    u0 = uu[0, kc]
+    if hold == "linear" and m > 1:
+        slopes = np.zeros(m)
+        slopes[:-1] = np.diff(uu[0]) / np.diff(tu)
+        sl = slopes[kc]
+        u0 = u0 + sl * (p0 - tu[kc])
+    else:
+        sl = np.zeros_like(u0)
+    u0 = np.where(before, 0.0, u0)
+    sl = np.where(before, 0.0, sl)
+    e = t[fi] - p1
+    c1 = u0 * L + sl * (L * L / 2)
+    c2 = u0 * (e * L + L * L / 2) + sl * (e * L * L / 2 + L**3 / 6)
+    d1 = np.asarray(np.bincount(fi, c1, minlength=n), dtype=np.float64)
+    d2 = np.asarray(np.bincount(fi, c2, minlength=n), dtype=np.float64)
+    nz = np.bincount(fi, ((u0 != 0) | (sl != 0)).astype(np.float64), minlength=n).astype(np.int64)
+    return d1, d2, nz
+
+
+# indices of the 10 unique products of g = [1, t, I2, phi]
+_PAIRS = [(i, j) for i in range(4) for j in range(i, 4)]
+
+
+def _sym(v: FloatArray) -> FloatArray:
+    """(10, n) unique entries -> (n, 4, 4) symmetric matrices."""
+    n = v.shape[1]
+    S = np.empty((n, 4, 4))
+    for q, (i, j) in enumerate(_PAIRS):
+        S[:, i, j] = v[q]
+        S[:, j, i] = v[q]
+    return S
+
+
+def _chol3_solve(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Batched closed-form Cholesky solve of SPD 3x3 systems after unit-diagonal scaling.
+
+    Returns ``x`` (n, 3) and ``diag(A^{-1})`` (n, 3); singular or indefinite systems give
+    NaN instead of raising.
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = np.sqrt(np.einsum("nii->ni", A))
+        d = np.where(d > 0, d, np.nan)
+        An = A / (d[:, :, None] * d[:, None, :])
+        bn = b / d
+        l10 = An[:, 1, 0]
+        l20 = An[:, 2, 0]
+        l11 = np.sqrt(1.0 - l10 * l10)
+        l21 = (An[:, 2, 1] - l20 * l10) / l11
+        l22 = np.sqrt(1.0 - l20 * l20 - l21 * l21)
+        z0 = bn[:, 0]
+        z1 = (bn[:, 1] - l10 * z0) / l11
+        z2 = (bn[:, 2] - l20 * z0 - l21 * z1) / l22
+        x2 = z2 / l22
+        x1 = (z1 - l21 * x2) / l11
+        x0 = z0 - l10 * x1 - l20 * x2
+        m11 = 1.0 / l11
+        m22 = 1.0 / l22
+        m10 = -l10 * m11
+        m21 = -l21 * m11 * m22
+        m20 = -(l20 + l21 * m10) * m22
+        inv_d = np.stack([1.0 + m10 * m10 + m20 * m20, m11 * m11 + m21 * m21, m22 * m22], axis=1)
+        x = np.stack([x0, x1, x2], axis=1) / d
+        return x, inv_d / (d * d)
+
+
+def _min_eig_unit3(G: FloatArray) -> FloatArray:
+    """Minimum eigenvalue of unit-diagonal symmetric 3x3 matrices (closed form)."""
+    a, b, c = G[:, 0, 1], G[:, 0, 2], G[:, 1, 2]
+    p = a * a + b * b + c * c
+    q = 2 * a * b * c
+    r = np.sqrt(p / 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        arg = np.clip(np.where(r > 0, q / (2 * r**3), 0.0), -1.0, 1.0)
+    th = np.arccos(arg)
+    return np.asarray(1.0 + 2 * r * np.cos((th + 2 * np.pi) / 3), dtype=np.float64)
+
+
+def sliding_fit(
+    t: ArrayLike,
+    phi: ArrayLike,
+    u: ArrayLike,
+    t_u: ArrayLike | None = None,
+    *,
+    window: float = 3.0,
+    method: Method = "unbiased",
+    min_sample_ratio: float = 0.95,
+    expected_rate: float | None = None,
+    hold: Hold = "zoh",
+    threshold: float = DEFAULT_THRESHOLD,
+    max_dropped: int | float | None = None,
+    chunk: int = 1 << 16,
+) -> SlidingFit:
+    """Estimate over the trailing window at every frame, vectorised.
+
+    The window ending at frame ``e`` holds the frames with ``t_e - window < t <= t_e``.
+    Its normal equations follow from the moments of ``g = [1, t, I_2, Phi_W]`` (``I_2`` the
+    double integral of ``u`` from a block origin) by the change of basis
+    ``∬_{t_e} u = I_2(t) - I_2(t_e) - I_1(t_e)(t - t_e)``: the frames are split into
+    blocks at least one window long, the command's local integrals between frames are
+    computed exactly, the moments are accumulated *within* each block (cumulative sums
+    re-centred at the block's first frame) and the part of a window lying in the previous
+    block is carried into the current block's coordinates by the exact affine map between
+    the two origins. Nothing is accumulated across blocks, so hours of data lose no
+    precision, and there is no Python loop over frames. Each window is then solved as a
+    unit-diagonal-scaled 3x3 system (eq. (embodieddoubleintestunbiased), or
+    (embodieddoubleintest) for ``method="biased"``).
+
+    Parameters
+    ----------
+    t, phi, u, t_u, hold, max_dropped
+        As :func:`fit_unbiased`; one axis only (``phi`` of shape ``(N,)``).
+    window : float
+        Window length (s).
+    method : {"unbiased", "biased"}
+    min_sample_ratio : float
+        A window needs at least this fraction of ``window * expected_rate`` frames.
+    expected_rate : float, optional
+        Nominal frame rate (Hz); default ``1 / median(diff(t))``.
+    threshold : float
+        Excitation threshold (minimum eigenvalue of the normalised Gram matrix).
+    chunk : int
+        Frames solved per vectorised batch (memory bound).
+
+    Returns
+    -------
+    SlidingFit
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0.0, 10.0, 1 / 30); u = 1.0966 * np.cos(2 * np.pi * t / 3)
+    >>> phi = (1.5 + double_integral(t, u, t, t0=0.0)[0]) / 0.15
+    >>> sf = sliding_fit(t, phi, u, window=3.0)
+    >>> bool(np.allclose(sf.d_over_b[sf.valid], 0.15, rtol=1e-9))
+    True
+    >>> x_end = 1.5 + double_integral(t, u, [t[-1]], t0=0.0)[0, 0]
+    >>> bool(np.isclose(sf.x_over_b[-1], x_end, rtol=1e-9))
+    True
+    """
+    if method not in ("unbiased", "biased"):
+        raise ArgumentError(
+            "method", None, f"method must be 'unbiased' or 'biased', got {method!r}"
+        )
+    win = float(window)
+    if not (np.isfinite(win) and win > 0):
+        raise ArgumentError("window", None, f"window must be finite and positive, got {window!r}")
+    ratio = float(min_sample_ratio)
+    if not (0.0 <= ratio <= 1.0):
+        raise ArgumentError(
+            "min_sample_ratio",
+            None,
+            f"min_sample_ratio must be in [0, 1], got {min_sample_ratio!r}",
+        )
+    thr = _check_threshold(threshold)
+    t_all = as_time(t, "t")
+    tt, ph, tu, uu, _ = _prepare(t_all, phi, u, t_u, hold, max_dropped)
+    if ph.shape[0] != 1:
+        raise ShapeError("phi", None, "sliding_fit fits one axis; phi must be 1-D")
+    n_all = t_all.size
+    if expected_rate is None:
+        rate = 1.0 / float(np.median(np.diff(t_all))) if n_all > 1 else float("nan")
+    else:
+        rate = float(expected_rate)
+        if not (np.isfinite(rate) and rate > 0):
+            raise ArgumentError(
+                "expected_rate", None, f"expected_rate must be positive, got {expected_rate!r}"
+            )
+    keep = np.flatnonzero(np.isfinite(as_signals(phi, n_all, "phi", finite=False)).all(axis=0))
+    y = ph[0]
+    n = tt.size
+    nan = np.full(n_all, np.nan)
+    out = {k: nan.copy() for k in ("b", "db", "xd", "vd", "xb", "vb", "sb", "sdb", "ex")}
+    s_idx = np.searchsorted(tt, tt - win * (1.0 - WINDOW_RTOL), side="right")
+    n_w = np.arange(n) - s_idx + 1
+    B = max(int(n_w.max()) if n else 1, 1)
+    d1, d2, nzc = _frame_increments(tu, uu, tt, hold)
+    h = np.zeros(n)
+    h[1:] = np.diff(tt)
+    nb = -(-n // B)
+    pad = nb * B - n
+
+    def blk(x: FloatArray) -> FloatArray:
+        return np.concatenate([x, np.zeros(pad)]).reshape(nb, B)
+
+    H, D1, D2 = blk(h), blk(d1), blk(d2)
+    D1[:, 0] = 0.0
+    I1 = np.cumsum(D1, axis=1)
+    I2 = np.zeros_like(I1)
+    I2[:, 1:] = np.cumsum(I1[:, :-1] * H[:, 1:] + D2[:, 1:], axis=1)
+    first = np.arange(nb) * B
+    T0 = tt[first]
+    Y0 = y[first]
+    bid = np.arange(n) // B
+    tl = tt - T0[bid]
+    yl = y - Y0[bid]
+    i1 = I1.ravel()[:n]
+    i2 = I2.ravel()[:n]
+    # transition constants from block k-1 to block k (state of k-1's chain at k's origin)
+    c1 = np.zeros(nb)
+    c2 = np.zeros(nb)
+    if nb > 1:
+        lastI1 = I1[:-1, -1]
+        lastI2 = I2[:-1, -1]
+        c1[1:] = lastI1 + d1[first[1:]]
+        c2[1:] = lastI2 + lastI1 * h[first[1:]] + d2[first[1:]]
+    dT = np.zeros(nb)
+    dT[1:] = np.diff(T0)
+    dY = np.zeros(nb)
+    dY[1:] = np.diff(Y0)
+    g = np.stack([np.ones(n), tl, i2, yl])
+    prod = np.stack([g[i] * g[j] for i, j in _PAIRS])  # (10, n)
+    C = np.empty_like(prod)
+    for q in range(10):
+        C[q] = np.cumsum(blk(prod[q]), axis=1).ravel()[:n]
+    nzcum = np.cumsum(nzc)
+    need = max(int(np.ceil(ratio * win * rate - 1e-9)), 4) if np.isfinite(rate) else 4
+    res_b = np.full(n, np.nan)
+    res = {k: np.full(n, np.nan) for k in ("b", "db", "xd", "vd", "xb", "vb", "sb", "sdb", "ex")}
+    for lo in range(0, n, chunk):
+        e = np.arange(lo, min(lo + chunk, n))
+        s = s_idx[e]
+        k = bid[e]
+        b0 = first[k]
+        cur = C[:, e] - np.where(s > b0, C[:, np.maximum(s - 1, 0)], 0.0)
+        S = _sym(cur)
+        spans = s < b0
+        if spans.any():
+            ee = e[spans]
+            kk = k[spans]
+            P = _sym(C[:, first[kk] - 1] - C[:, s[spans] - 1])
+            L = np.zeros((ee.size, 4, 4))
+            L[:, 0, 0] = 1.0
+            L[:, 1, 0] = -dT[kk]
+            L[:, 1, 1] = 1.0
+            L[:, 2, 0] = c1[kk] * dT[kk] - c2[kk]
+            L[:, 2, 1] = -c1[kk]
+            L[:, 2, 2] = 1.0
+            L[:, 3, 0] = -dY[kk]
+            L[:, 3, 3] = 1.0
+            S[spans] += np.einsum("nij,njk,nlk->nil", L, P, L)
+        nw = n_w[e]
+        # excitation at the middle frame of the window, in block-k coordinates
+        mfr = s + (nw - 1) // 2
+        tm = tt[mfr] - T0[k]
+        i1m = i1[mfr].copy()
+        i2m = i2[mfr].copy()
+        inprev = mfr < b0
+        if inprev.any():
+            kk = k[inprev]
+            tprev = tl[mfr[inprev]]
+            i2m[inprev] = i2m[inprev] - c2[kk] - c1[kk] * (tprev - dT[kk])
+            i1m[inprev] = i1m[inprev] - c1[kk]
+        Tm = np.zeros((e.size, 3, 3))
+        Tm[:, 0, 0] = 1.0
+        Tm[:, 1, 0] = -tm
+        Tm[:, 1, 1] = 1.0
+        Tm[:, 2, 0] = i1m * tm - i2m
+        Tm[:, 2, 1] = -i1m
+        Tm[:, 2, 2] = 1.0
+        A3 = S[:, :3, :3]
+        G = np.einsum("nij,njk,nlk->nil", Tm, A3, Tm)
+        dg = np.sqrt(np.maximum(np.einsum("nii->ni", G), 0.0))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            Gn = G / (dg[:, :, None] * dg[:, None, :])
+        moving = (nzcum[e] - nzcum[s]) > 0
+        lam = np.where(moving & (dg[:, 2] > 0), _min_eig_unit3(Gn), 0.0)
+        res["ex"][e] = lam
+        ok = (nw >= need) & (lam >= thr) & moving
+        # solve
+        tle = tl[e]
+        i1e = i1[e]
+        i2e = i2[e]
+        if method == "unbiased":
+            th, inv = _chol3_solve(A3, S[:, :3, 3])
+            rss = S[:, 3, 3] - np.einsum("ni,ni->n", th, S[:, :3, 3])
+            beta = th[:, 2]
+            xd = th[:, 0] + th[:, 1] * tle + beta * i2e + Y0[k]
+            vd = th[:, 1] + beta * i1e
+            with np.errstate(invalid="ignore", divide="ignore"):
+                s2 = np.maximum(rss, 0.0) / np.where(nw > 3, nw - 3, np.nan)
+                sb = np.sqrt(s2 * inv[:, 2])
+                res["b"][e] = beta
+                res["db"][e] = 1.0 / beta
+                res["xd"][e] = xd
+                res["vd"][e] = vd
+                res["xb"][e] = xd / beta
+                res["vb"][e] = vd / beta
+                res["sb"][e] = sb
+                res["sdb"][e] = sb / beta**2
+        else:
+            idx = [3, 0, 1]
+            Ab = S[:, idx][:, :, idx]
+            rhs = S[:, idx, 2]
+            th, inv = _chol3_solve(Ab, rhs)
+            rss = S[:, 2, 2] - np.einsum("ni,ni->n", th, rhs)
+            delta = th[:, 0]
+            q1 = i1e - th[:, 2]
+            q0 = delta * Y0[k] + q1 * tle + i2e - i1e * tle - th[:, 1]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                s2 = np.maximum(rss, 0.0) / np.where(nw > 3, nw - 3, np.nan)
+                sdl = np.sqrt(s2 * inv[:, 0])
+                res["db"][e] = delta
+                res["b"][e] = 1.0 / delta
+                res["xb"][e] = q0
+                res["vb"][e] = q1
+                res["xd"][e] = q0 / delta
+                res["vd"][e] = q1 / delta
+                res["sdb"][e] = sdl
+                res["sb"][e] = sdl / delta**2
+        for key in ("b", "db", "xd", "vd", "xb", "vb", "sb", "sdb"):
+            res[key][e] = np.where(ok, res[key][e], np.nan)
+        res_b[e] = ok
+    valid = np.zeros(n_all, dtype=bool)
+    valid[keep] = res_b == 1.0
+    for key in out:
+        out[key][keep] = res[key]
+    nfr = np.zeros(n_all, dtype=np.int64)
+    nfr[keep] = n_w
+    wst = np.full(n_all, -1, dtype=np.int64)
+    wst[keep] = keep[s_idx]
+    return SlidingFit(
+        t=t_all,
+        b_over_d=out["b"],
+        d_over_b=out["db"],
+        x_over_d=out["xd"],
+        v_over_d=out["vd"],
+        x_over_b=out["xb"],
+        v_over_b=out["vb"],
+        b_over_d_std=out["sb"],
+        d_over_b_std=out["sdb"],
+        excitation=out["ex"],
+        n_frames=nfr,
+        window_start=wst,
+        valid=valid,
+        window=win,
+        expected_rate=rate,
+        min_sample_ratio=ratio,
+        threshold=thr,
+        method=method,
+    )

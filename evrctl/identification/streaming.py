@@ -1,0 +1,638 @@
+"""Streaming sliding-window embodied estimator for robot loops (O(1) per sample).
+
+:class:`SlidingWindowEstimator` solves eq. (embodieddoubleintestunbiased) (or
+(embodieddoubleintest)) over the trailing window as frames and commands arrive, with the
+same algebra as :func:`~evrctl.identification.embodied.sliding_fit`:
+
+* the command's integrals ``I_1 = ∫u``, ``I_2 = ∬u`` are propagated exactly (zero-order
+  hold or linear interpolation) from the origin of the current *block*, a stretch of
+  frames at least one window long; a new block starts, with zero state, at the first
+  frame one window after the block origin;
+* each frame adds the ten products of ``g = [1, t - t_block, I_2, Phi_W - Phi_block]`` to
+  the block's running sums; when a block closes, its frames are mapped into the new
+  block's coordinates by the exact affine change of origin and their suffix sums are
+  formed once (O(1) amortised per frame);
+* the window's normal equations are then one suffix sum plus one running sum, solved as a
+  unit-diagonal-scaled 3x3 Cholesky system.
+
+No sum ever spans more than two blocks, so the estimator is as accurate after hours as in
+its first minute (it agrees with :func:`~evrctl.identification.embodied.fit_unbiased` on
+the same window to ~1e-12 after an hour of 60 fps data). Everything per sample is plain
+float arithmetic (no NumPy calls), so a frame costs a few microseconds.
+
+Timing rules: commands and frames each arrive in increasing time order, interleaved in any
+way and at different rates. A frame is integrated once the command history up to its time
+is known: when a command at or after its time arrives, or — with ``hold="zoh"`` — when
+:meth:`~SlidingWindowEstimator.estimate` is called (the last command is then assumed to
+hold up to the frame). Commands may be time-stamped in the future (actuation latency).
+A command older than an already integrated frame raises
+:class:`~evrctl.exceptions.ArgumentError`.
+
+Examples
+--------
+>>> import numpy as np
+>>> from evrctl.identification.streaming import SlidingWindowEstimator
+>>> sw = SlidingWindowEstimator(window=3.0, expected_rate=30)
+>>> A, w = 1.0966, 2 * np.pi / 3
+>>> for i in range(300):                       # 10 s at 30 fps, b = 1, d = 0.15
+...     t = i / 30
+...     sw.add_control(t, A * np.cos(w * t))
+...     x = 1.5 + A / w**2 * (1 - np.cos(w * t))          # continuous-time response
+...     _ = sw.add_frame(t, x / 0.15)
+>>> est = sw.estimate()
+>>> round(est.d_over_b, 2)                      # ZOH commands vs continuous cosine
+0.15
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Literal
+
+import numpy as np
+
+from evrctl.exceptions import ArgumentError, NonFiniteError, NonIncreasingTimeError
+from evrctl.identification.embodied import (
+    WINDOW_RTOL,
+    EmbodiedEstimate,
+    EstimateStd,
+)
+from evrctl.identification.excitation import (
+    DEFAULT_THRESHOLD,
+    ExcitationReport,
+    _check_threshold,
+)
+
+__all__ = ["SlidingWindowEstimator"]
+
+_NAN = float("nan")
+_ZERO10 = (0.0,) * 10
+
+
+def _min_eig_unit3(a: float, b: float, c: float) -> tuple[float, float]:
+    """Minimum and maximum eigenvalue of [[1, a, b], [a, 1, c], [b, c, 1]]."""
+    p = a * a + b * b + c * c
+    if p <= 0.0:
+        return 1.0, 1.0
+    r = math.sqrt(p / 3.0)
+    arg = (a * b * c) / (r * r * r)
+    arg = -1.0 if arg < -1.0 else (1.0 if arg > 1.0 else arg)
+    th = math.acos(arg)
+    return 1.0 + 2.0 * r * math.cos((th + 2.0 * math.pi) / 3.0), 1.0 + 2.0 * r * math.cos(th / 3.0)
+
+
+def _chol3(
+    a00: float,
+    a01: float,
+    a02: float,
+    a11: float,
+    a12: float,
+    a22: float,
+    b0: float,
+    b1: float,
+    b2: float,
+) -> tuple[tuple[float, float, float], tuple[tuple[float, float, float], ...]] | None:
+    """Solve a SPD 3x3 system by unit-diagonal-scaled Cholesky; x and the full inverse."""
+    if a00 <= 0.0 or a11 <= 0.0 or a22 <= 0.0:
+        return None
+    d0, d1, d2 = math.sqrt(a00), math.sqrt(a11), math.sqrt(a22)
+    l10 = a01 / (d0 * d1)
+    l20 = a02 / (d0 * d2)
+    s11 = 1.0 - l10 * l10
+    if s11 <= 0.0:
+        return None
+    l11 = math.sqrt(s11)
+    l21 = (a12 / (d1 * d2) - l20 * l10) / l11
+    s22 = 1.0 - l20 * l20 - l21 * l21
+    if s22 <= 0.0:
+        return None
+    l22 = math.sqrt(s22)
+    z0 = b0 / d0
+    z1 = (b1 / d1 - l10 * z0) / l11
+    z2 = (b2 / d2 - l20 * z0 - l21 * z1) / l22
+    x2 = z2 / l22
+    x1 = (z1 - l21 * x2) / l11
+    x0 = z0 - l10 * x1 - l20 * x2
+    m11 = 1.0 / l11
+    m22 = 1.0 / l22
+    m10 = -l10 * m11
+    m21 = -l21 * m11 * m22
+    m20 = -(l20 + l21 * m10) * m22
+    # inv = M^T M (unit-diagonal scaled), then unscale
+    i00 = (1.0 + m10 * m10 + m20 * m20) / (d0 * d0)
+    i01 = (m10 * m11 + m20 * m21) / (d0 * d1)
+    i02 = (m20 * m22) / (d0 * d2)
+    i11 = (m11 * m11 + m21 * m21) / (d1 * d1)
+    i12 = (m21 * m22) / (d1 * d2)
+    i22 = (m22 * m22) / (d2 * d2)
+    inv = ((i00, i01, i02), (i01, i11, i12), (i02, i12, i22))
+    return (x0 / d0, x1 / d1, x2 / d2), inv
+
+
+class SlidingWindowEstimator:
+    """Streaming embodied estimator over a trailing time window (O(1) per sample).
+
+    Parameters
+    ----------
+    window : float
+        Window length (s); a window ending at ``t_e`` holds the frames with
+        ``t_e - window < t <= t_e`` (the paper: 3 s).
+    method : {"unbiased", "biased"}
+        Eq. (embodieddoubleintestunbiased) (default) or (embodieddoubleintest).
+    min_sample_ratio : float
+        Minimum fraction of ``window * expected_rate`` frames in a usable window (the paper:
+        0.95).
+    expected_rate : float, optional
+        Nominal frame rate (Hz); default ``1 / median`` of the first 64 frame intervals.
+    hold : {"zoh", "linear"}
+        Command interpolation between samples.
+    threshold : float
+        Excitation threshold (minimum eigenvalue of the normalised Gram matrix).
+
+    Examples
+    --------
+    >>> sw = SlidingWindowEstimator(window=1.0, expected_rate=10)
+    >>> sw.add_control(0.0, 1.0)                      # constant push: x = t^2 / 2 (b = 1)
+    >>> for i in range(11):
+    ...     _ = sw.add_frame(i / 10, (i / 10) ** 2 / 2 / 0.5)    # d = 0.5
+    >>> est = sw.estimate()
+    >>> round(est.d_over_b, 12), round(est.v0_over_b, 12)   # at the last frame, t = 1
+    (0.5, 1.0)
+    >>> sw.reset(); sw.estimate() is None
+    True
+    """
+
+    def __init__(
+        self,
+        window: float = 3.0,
+        method: Literal["unbiased", "biased"] = "unbiased",
+        min_sample_ratio: float = 0.95,
+        expected_rate: float | None = None,
+        hold: Literal["zoh", "linear"] = "zoh",
+        threshold: float = DEFAULT_THRESHOLD,
+    ) -> None:
+        w = float(window)
+        if not (math.isfinite(w) and w > 0):
+            raise ArgumentError(
+                "window", None, f"window must be finite and positive, got {window!r}"
+            )
+        if method not in ("unbiased", "biased"):
+            raise ArgumentError(
+                "method", None, f"method must be 'unbiased' or 'biased', got {method!r}"
+            )
+        r = float(min_sample_ratio)
+        if not (0.0 <= r <= 1.0):
+            raise ArgumentError(
+                "min_sample_ratio", None, f"min_sample_ratio must be in [0, 1], got {r}"
+            )
+        if hold not in ("zoh", "linear"):
+            raise ArgumentError("hold", None, f"hold must be 'zoh' or 'linear', got {hold!r}")
+        if expected_rate is not None:
+            er = float(expected_rate)
+            if not (math.isfinite(er) and er > 0):
+                raise ArgumentError(
+                    "expected_rate", None, f"expected_rate must be positive, got {expected_rate!r}"
+                )
+        self.window = w
+        self.method = method
+        self.min_sample_ratio = r
+        self.expected_rate = None if expected_rate is None else float(expected_rate)
+        self.hold = hold
+        self.threshold = _check_threshold(threshold)
+        self._wthr = w * (1.0 - WINDOW_RTOL)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget all data (same configuration).
+
+        Examples
+        --------
+        >>> sw = SlidingWindowEstimator()
+        >>> sw.add_control(0.0, 1.0); sw.reset(); sw.n_frames
+        0
+        """
+        # command: last knot and the slope of the segment that follows it
+        self._tk: float | None = None
+        self._uk = 0.0
+        self._m = 0.0
+        # integration chain, relative to the current block origin, at time _tc
+        self._tc: float | None = None
+        self._i1 = 0.0
+        self._i2 = 0.0
+        self._nz = 0
+        # frames waiting for their command history
+        self._pending: deque[tuple[float, float]] = deque()
+        self._t_last_frame = -math.inf
+        self._t_done = -math.inf
+        # blocks: frame records (t, tl, i1, i2, yl, nz) and sums
+        self._T0 = 0.0
+        self._Y0 = 0.0
+        self._cur: list[tuple[float, float, float, float, float, int]] = []
+        self._ccum: list[tuple[float, ...]] = []
+        self._prev: list[tuple[float, float, float, float, float, int]] = []
+        self._psuf: list[tuple[float, ...]] = []
+        self._ps = 0
+        self._cs = 0
+        self._dropped: deque[float] = deque()
+        self._intervals: list[float] = []
+        self._last_t: float | None = None
+        self._cache: EmbodiedEstimate | None = None
+        self._dirty = True
+        self.n_frames = 0
+        self.n_controls = 0
+
+    # ------------------------------------------------------------------ input
+    def add_control(self, t: float, u: float) -> None:
+        """Add a command sample ``u`` applied from time ``t`` (held until the next one).
+
+        Parameters
+        ----------
+        t : float
+            Time stamp (s); strictly increasing over calls. May lie in the future of the
+            frames (latency) but not before an already integrated frame.
+        u : float
+            Command (embodied units of acceleration).
+
+        Raises
+        ------
+        NonIncreasingTimeError, NonFiniteError, ArgumentError
+
+        Examples
+        --------
+        >>> sw = SlidingWindowEstimator()
+        >>> sw.add_control(0.0, 1.0); sw.add_control(0.02, 0.5); sw.n_controls
+        2
+        """
+        tt = float(t)
+        uu = float(u)
+        if not (math.isfinite(tt) and math.isfinite(uu)):
+            raise NonFiniteError(
+                "u" if math.isfinite(tt) else "t", None, f"control sample ({t}, {u}) is not finite"
+            )
+        if self._tk is not None and tt <= self._tk:
+            raise NonIncreasingTimeError(
+                "t", None, f"control times must increase: {tt!r} after {self._tk!r}"
+            )
+        if tt < self._t_done:
+            raise ArgumentError(
+                "t",
+                None,
+                f"control sample at t = {tt!r} is older than the frame at {self._t_done!r} "
+                "that was already integrated; add commands before the frames that follow them",
+            )
+        if self.hold == "linear" and self._tk is not None:
+            self._m = (uu - self._uk) / (tt - self._tk)
+        pend = self._pending
+        while pend and pend[0][0] <= tt:
+            tf, ph = pend.popleft()
+            self._advance(tf)
+            self._record(tf, ph)
+        self._advance(tt)
+        self._tk = tt
+        self._uk = uu
+        self._m = 0.0
+        self.n_controls += 1
+
+    def add_frame(self, t: float, phi: float | None) -> None:
+        """Add a camera measurement ``Phi_W`` at time ``t`` (None/NaN = dropped frame).
+
+        Parameters
+        ----------
+        t : float
+            Frame time (s), strictly increasing over calls.
+        phi : float or None
+            ``Phi_W`` along the direction in which positive ``u`` accelerates the camera.
+
+        Raises
+        ------
+        NonIncreasingTimeError, NonFiniteError
+
+        Examples
+        --------
+        >>> sw = SlidingWindowEstimator()
+        >>> sw.add_frame(0.0, 1.0); sw.add_frame(0.1, None); sw.n_frames
+        2
+        """
+        tt = float(t)
+        if not math.isfinite(tt):
+            raise NonFiniteError("t", None, f"frame time {t!r} is not finite")
+        if tt <= self._t_last_frame:
+            raise NonIncreasingTimeError(
+                "t", None, f"frame times must increase: {tt!r} after {self._t_last_frame!r}"
+            )
+        if self._last_t is not None and len(self._intervals) < 64:
+            self._intervals.append(tt - self._last_t)
+        self._last_t = tt
+        self._t_last_frame = tt
+        self.n_frames += 1
+        self._dirty = True
+        if phi is None or not math.isfinite(float(phi)):
+            self._dropped.append(tt)
+            return
+        ph = float(phi)
+        if self._tk is not None and tt <= self._tk:
+            # command history up to tt is known
+            self._advance(tt)
+            self._record(tt, ph)
+        else:
+            self._pending.append((tt, ph))
+
+    # ------------------------------------------------------------------ internals
+    def _advance(self, t: float) -> None:
+        """Propagate the integral chain to time ``t`` with the current command segment."""
+        tc = self._tc
+        if tc is None:
+            return
+        L = t - tc
+        if L <= 0.0:
+            return
+        if self._tk is None:
+            u0, m = 0.0, 0.0
+        else:
+            m = self._m
+            u0 = self._uk + m * (tc - self._tk)
+        i1 = self._i1
+        self._i2 += i1 * L + L * L * (u0 / 2.0 + m * L / 6.0)
+        self._i1 = i1 + L * (u0 + m * L / 2.0)
+        if u0 != 0.0 or m != 0.0:
+            self._nz += 1
+        self._tc = t
+
+    def _record(self, t: float, phi: float) -> None:
+        self._t_done = t
+        self._dirty = True
+        if self._tc is None:
+            self._start_first(t, phi)
+        elif t - self._T0 >= self.window:
+            self._new_block(t, phi)
+        tl = t - self._T0
+        yl = phi - self._Y0
+        i2 = self._i2
+        rec = (t, tl, self._i1, i2, yl, self._nz)
+        self._cur.append(rec)
+        c = self._ccum[-1] if self._ccum else _ZERO10
+        self._ccum.append(
+            (
+                c[0] + 1.0,
+                c[1] + tl,
+                c[2] + i2,
+                c[3] + yl,
+                c[4] + tl * tl,
+                c[5] + tl * i2,
+                c[6] + tl * yl,
+                c[7] + i2 * i2,
+                c[8] + i2 * yl,
+                c[9] + yl * yl,
+            )
+        )
+
+    def _start_first(self, t: float, phi: float) -> None:
+        self._tc = t
+        self._i1 = 0.0
+        self._i2 = 0.0
+        self._T0 = t
+        self._Y0 = phi
+
+    def _new_block(self, t: float, phi: float) -> None:
+        dT = t - self._T0
+        c1 = self._i1
+        c2 = self._i2
+        dY = phi - self._Y0
+        prev = []
+        for tf, tl, i1, i2, yl, nz in self._cur:
+            tn = tl - dT
+            prev.append((tf, tn, i1 - c1, i2 - c2 - c1 * tn, yl - dY, nz))
+        suf: list[tuple[float, ...]] = [_ZERO10] * (len(prev) + 1)
+        acc = [0.0] * 10
+        for j in range(len(prev) - 1, -1, -1):
+            _, a, _, b, d, _ = prev[j]
+            acc[0] += 1.0
+            acc[1] += a
+            acc[2] += b
+            acc[3] += d
+            acc[4] += a * a
+            acc[5] += a * b
+            acc[6] += a * d
+            acc[7] += b * b
+            acc[8] += b * d
+            acc[9] += d * d
+            suf[j] = tuple(acc)
+        self._prev = prev
+        self._psuf = suf
+        self._ps = 0
+        self._cur = []
+        self._ccum = []
+        self._cs = 0
+        self._T0 = t
+        self._Y0 = phi
+        self._i1 = 0.0
+        self._i2 = 0.0
+
+    # ------------------------------------------------------------------ output
+    @property
+    def rate(self) -> float:
+        """Expected frame rate in use (Hz): the given one or the running estimate."""
+        if self.expected_rate is not None:
+            return self.expected_rate
+        if not self._intervals:
+            return _NAN
+        return 1.0 / float(np.median(self._intervals))
+
+    def estimate(self) -> EmbodiedEstimate | None:
+        """Estimate over the window ending at the last integrated frame.
+
+        Returns None (never raises) when there are too few frames, fewer than
+        ``min_sample_ratio`` of the expected frames, or the window is not exciting.
+        State fields are at the last frame (``t_ref``); ``predict()`` is not available
+        on streaming estimates (no command record is kept), ``position(phi)`` is.
+
+        Returns
+        -------
+        EmbodiedEstimate or None
+
+        Examples
+        --------
+        >>> SlidingWindowEstimator().estimate() is None
+        True
+        """
+        try:
+            return self._estimate()
+        except (ArithmeticError, ValueError):  # pragma: no cover - defensive
+            return None
+
+    def _estimate(self) -> EmbodiedEstimate | None:
+        if self.hold == "zoh" and self._pending:
+            while self._pending:
+                tf, ph = self._pending.popleft()
+                self._advance(tf)
+                self._record(tf, ph)
+        if not self._dirty:
+            return self._cache
+        self._dirty = False
+        self._cache = None
+        cur = self._cur
+        if not cur:
+            return None
+        t_e = cur[-1][0]
+        thr = t_e - self._wthr
+        prev = self._prev
+        ps = self._ps
+        npv = len(prev)
+        while ps < npv and prev[ps][0] <= thr:
+            ps += 1
+        self._ps = ps
+        cs = self._cs
+        if ps >= npv:
+            while cs < len(cur) and cur[cs][0] <= thr:
+                cs += 1
+            self._cs = cs
+        c = self._ccum[-1]
+        if ps < npv:
+            p = self._psuf[ps]
+            S = [c[q] + p[q] for q in range(10)]
+            first = prev[ps]
+        else:
+            if cs > 0:
+                o = self._ccum[cs - 1]
+                S = [c[q] - o[q] for q in range(10)]
+            else:
+                S = list(c)
+            first = cur[cs]
+        n = round(S[0])
+        rate = self.rate
+        need = 4
+        if math.isfinite(rate):
+            need = max(math.ceil(self.min_sample_ratio * self.window * rate - 1e-9), 4)
+        dq = self._dropped
+        while dq and dq[0] <= thr:
+            dq.popleft()
+        if n < need:
+            return None
+        # middle frame of the window (excitation origin), in current coordinates
+        j = (n - 1) // 2
+        if ps < npv:
+            mrec = prev[ps + j] if j < npv - ps else cur[j - (npv - ps)]
+        else:
+            mrec = cur[cs + j]
+        moving = (cur[-1][5] - first[5]) > 0
+        s00, s01, s02, s03, s11, s12, s13, s22, s23, s33 = S
+        tm, i1m, i2m = mrec[1], mrec[2], mrec[3]
+        # Gram of [1, t - tm, I2 - i2m - i1m (t - tm)] = Tm A Tm^T
+        k20 = i1m * tm - i2m
+        g00 = s00
+        g10 = s01 - tm * s00
+        g11 = s11 - 2 * tm * s01 + tm * tm * s00
+        r0 = k20 * s00 - i1m * s01 + s02  # row 2 of Tm times A, column 0
+        r1 = k20 * s01 - i1m * s11 + s12
+        r2 = k20 * s02 - i1m * s12 + s22
+        g20 = r0
+        g21 = r1 - tm * r0
+        g22 = k20 * r0 - i1m * r1 + r2
+        lam, lmax = 0.0, 1.0
+        if moving and g22 > 0.0 and g11 > 0.0:
+            q0 = math.sqrt(g00)
+            q1 = math.sqrt(g11)
+            q2 = math.sqrt(g22)
+            a, b, cc = g10 / (q0 * q1), g20 / (q0 * q2), g21 / (q1 * q2)
+            lam, lmax = _min_eig_unit3(a, b, cc)
+            gram = np.array([[1.0, a, b], [a, 1.0, cc], [b, cc, 1.0]])
+        else:
+            gram = np.zeros((3, 3))
+        lam = max(lam, 0.0)
+        ok = moving and lam >= self.threshold
+        if not ok:
+            return None
+        rep = ExcitationReport(
+            gram=gram,
+            min_eigenvalue=lam,
+            condition_number=lmax / lam if lam > 0 else math.inf,
+            threshold=self.threshold,
+            ok=True,
+            n_samples=n,
+            min_samples=4,
+            t0=mrec[0],
+        )
+        last = cur[-1]
+        tle, i1e, i2e = last[1], last[2], last[3]
+        dof = n - 3
+        if self.method == "unbiased":
+            sol = _chol3(s00, s01, s02, s11, s12, s22, s03, s13, s23)
+            if sol is None:
+                return None
+            (c0, c1, beta), inv = sol
+            rss = max(s33 - (c0 * s03 + c1 * s13 + beta * s23), 0.0)
+            X = c0 + c1 * tle + beta * i2e + self._Y0
+            V = c1 + beta * i1e
+            # parameters at t_e: [beta, X, V] = M [c0, c1, beta]
+            Mrows = ((0.0, 0.0, 1.0), (1.0, tle, i2e), (0.0, 1.0, i1e))
+            s_nat = beta
+            X_nat, V_nat = X, V
+            rss_phi = rss
+        else:
+            # regress I2 on [phi, 1, t]
+            sol = _chol3(s33, s03, s13, s00, s01, s11, s23, s02, s12)
+            if sol is None:
+                return None
+            (delta, k0, k1), inv = sol
+            rss = max(s22 - (delta * s23 + k0 * s02 + k1 * s12), 0.0)
+            q1 = i1e - k1
+            q0 = delta * self._Y0 + q1 * tle + i2e - i1e * tle - k0
+            # [delta, q0, q1] = M [delta, k0, k1] + const
+            Mrows = (
+                (1.0, 0.0, 0.0),
+                (self._Y0, -1.0, -tle),
+                (0.0, 0.0, -1.0),
+            )
+            s_nat = delta
+            X_nat, V_nat = q0, q1
+            rss_phi = rss / (delta * delta)
+        s2 = rss / dof if dof > 0 else _NAN
+        MI = [[sum(r[a] * inv[a][b] for a in range(3)) for b in range(3)] for r in Mrows]
+        cov = [[s2 * (mi[0] * r[0] + mi[1] * r[1] + mi[2] * r[2]) for r in Mrows] for mi in MI]
+        vs, vx, vv = cov[0][0], cov[1][1], cov[2][2]
+        sd_s = math.sqrt(vs) if vs >= 0 else _NAN
+        sd_inv = sd_s / (s_nat * s_nat)
+
+        def rsd(val: float, var: float, cvs: float) -> float:
+            v = var / s_nat**2 - 2 * val * cvs / s_nat**3 + val * val * vs / s_nat**4
+            return math.sqrt(v) if v >= 0 else _NAN
+
+        sd_Xr = rsd(X_nat, vx, cov[1][0])
+        sd_Vr = rsd(V_nat, vv, cov[2][0])
+        sd_X = math.sqrt(vx) if vx >= 0 else _NAN
+        sd_V = math.sqrt(vv) if vv >= 0 else _NAN
+        sst = s33 - s03 * s03 / s00
+        fitp = 100.0 * (1.0 - math.sqrt(rss_phi / sst)) if sst > 0 else _NAN
+        if self.method == "unbiased":
+            std = EstimateStd(sd_s, sd_inv, sd_X, sd_V, sd_Xr, sd_Vr)
+            vals = (s_nat, 1.0 / s_nat, X_nat, V_nat, X_nat / s_nat, V_nat / s_nat)
+        else:
+            std = EstimateStd(sd_inv, sd_s, sd_Xr, sd_Vr, sd_X, sd_V)
+            vals = (1.0 / s_nat, s_nat, X_nat / s_nat, V_nat / s_nat, X_nat, V_nat)
+        est = EmbodiedEstimate(
+            *vals,
+            t_ref=t_e,
+            method=self.method,
+            std=std,
+            excitation=rep,
+            residual_rms=math.sqrt(rss_phi / n),
+            fit_percent=fitp,
+            n_samples=n,
+            n_dropped=len(dq),
+            n_axes=1,
+            t_start=first[0],
+            t_end=t_e,
+            hold=self.hold,
+            covariance=np.array(cov),
+        )
+        self._cache = est
+        return est
+
+    def __repr__(self) -> str:
+        return (
+            f"SlidingWindowEstimator(window={self.window!r}, method={self.method!r}, "
+            f"min_sample_ratio={self.min_sample_ratio!r}, expected_rate={self.expected_rate!r}, "
+            f"hold={self.hold!r})"
+        )
