@@ -32,7 +32,21 @@ with time constants of a few ``dt``).
 
 The QP is built once with CasADi's ``qpsol`` for every ``(number of intervals, objective,
 solver)`` and cached; the response vectors are *parameters* of the compiled problem, so
-planning again for a new impulse response, speed or stroke only re-solves it.
+planning again for a new impulse response, speed or stroke only re-solves it (the
+decision variables are the interior values ``u[1..N-1]``, so the Hessian -- the
+first-difference Laplacian -- is positive definite).
+
+Fast path (``solver="auto"``, the default for the smooth objective): the QP has only two
+equality constraints and a tridiagonal Hessian, so a primal-dual active-set iteration
+with one banded Cholesky solve per iteration (``scipy.linalg.solveh_banded``, ``O(N)``)
+settles in 4-10 iterations. When its free set repeats, the KKT conditions hold exactly
+(stationarity on the free set, ``u >= 0`` and non-negative bound multipliers elsewhere),
+so the result *is* the unique optimum of the same QP; it is used only then (and when
+it respects ``u_max``), otherwise the cached CasADi QP (HiGHS, whose active-set QP
+solver proved the most robust on near-degenerate launches) solves the problem.
+``JumpPlan.solver`` reports which one ran (``"pdas"`` or the CasADi plugin). On the
+paper's jumper problem this is ~0.6 ms per plan against ~23 ms for a dense CVXOPT
+formulation (``benchmarks/bench_plan_jump.py``).
 
 Sign and timing conventions
 ---------------------------
@@ -489,7 +503,7 @@ class JumpPlan:
         Optimal value of the continuous-time objective for the held input
         (``sum (du)^2 / dt`` or ``sum |du|``).
     solver : str
-        The QP/LP solver that ran.
+        The solver that ran: ``"pdas"`` (certified active set) or a CasADi plugin.
     stats : mapping
         Solver status, iteration count, solve time and whether the compiled problem
         came from the cache.
@@ -765,8 +779,9 @@ def plan_jump(
 
     The problem is compiled with CasADi ``qpsol`` once per (number of intervals,
     objective, solver) and cached; the impulse response enters only through parameter
-    vectors, so repeated plans cost one solve (about a millisecond for the default
-    250 intervals with proxqp).
+    vectors, so repeated plans cost one solve. For the smooth objective the default
+    ``solver="auto"`` first tries an exact, KKT-certified active-set solve of the same
+    QP (see the module docstring) and falls back to the compiled CasADi problem.
 
     Parameters
     ----------
@@ -789,8 +804,12 @@ def plan_jump(
     u_max : float, optional
         Upper bound on ``u`` (above the gravity-balancing level).
     solver : str, optional
-        CasADi conic plugin: ``"proxqp"`` (default for ``"smooth"``), ``"highs"``
-        (default for ``"total_variation"``), ``"qpoases"``, ``"osqp"`` or ``"qrqp"``.
+        ``"auto"`` (default for ``"smooth"``: certified active set, else CasADi
+        ``highs``), ``"pdas"`` (active set only; raises if it does not settle), or a
+        CasADi conic plugin used directly: ``"highs"`` (default for
+        ``"total_variation"``), ``"proxqp"`` (fast, but may report primal infeasibility
+        on near-degenerate problems whose optimum is a few-sample impulse),
+        ``"qpoases"``, ``"osqp"`` or ``"qrqp"``.
 
     Returns
     -------
@@ -884,7 +903,7 @@ def plan_jump(
                 solver="pdas",
             )
     if not ran:
-        ran = "proxqp" if name in ("auto", "pdas") else name
+        ran = "highs" if name in ("auto", "pdas") else name
         qp, cached = _compiled(n, objective, ran)
         sol = qp(p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         st = qp.stats()

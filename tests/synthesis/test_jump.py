@@ -313,3 +313,30 @@ def test_plan_plot_and_command() -> None:
     plt.close(fig)
     bias = math.cos(math.radians(20.0)) * 49.05
     assert np.allclose(plan.command(bias) - plan.u, bias)
+
+
+def test_random_problems_auto_agrees_with_casadi_highs() -> None:
+    from evrctl.models import ConvolutionModel, ExponentialBasis, LaggedActuator
+
+    rng = np.random.default_rng(7)
+    solved = 0
+    for _ in range(40):
+        if rng.random() < 0.5:
+            model = LaggedActuator(1.0, float(10 ** rng.uniform(-2.3, -0.3)))
+        else:
+            c = rng.random(6)
+            model = ConvolutionModel(ExponentialBasis(np.logspace(-2.3, -0.3, 6)), c / c.sum())
+        v = float(10 ** rng.uniform(0, 2))
+        d = float(10 ** rng.uniform(-2, 1))
+        try:
+            fast = plan_jump(model, v, d)
+        except InfeasibleJump:
+            with pytest.raises(InfeasibleJump):
+                plan_jump(model, v, d, solver="highs")
+            continue
+        ref = plan_jump(model, v, d, solver="highs")
+        assert fast.objective_value == pytest.approx(ref.objective_value, rel=1e-6)
+        assert fast.end_velocity == pytest.approx(v, rel=1e-6)
+        assert fast.end_position == pytest.approx(d, rel=1e-6)
+        solved += 1
+    assert solved >= 20
