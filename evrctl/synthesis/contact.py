@@ -192,6 +192,13 @@ class BodyHull:
         e.g. left and right touches only -- and 1 for a single point).
     include_camera : bool
         Whether the camera (origin) is part of the hull.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> hull = BodyHull.from_touches([0.0, np.pi / 2, np.pi, -np.pi / 2], [0.1, 0.15, 0.3, 0.15])
+    >>> hull.dimension, round(hull.width(0.0), 6), round(hull.width(np.pi / 2), 6)
+    (2, 0.3, 0.4)
     """
 
     points: FloatArray
@@ -371,6 +378,12 @@ class ClearanceDecision:
         ``opening_width - body_width - margin`` (negative when it does not fit).
     direction : float
         Travel direction (rad).
+
+    Examples
+    --------
+    >>> decision = fits_through(0.30, 0.35, margin=0.02)
+    >>> bool(decision), round(decision.clearance, 6)
+    (True, 0.03)
     """
 
     fits: bool

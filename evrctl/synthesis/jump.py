@@ -118,6 +118,14 @@ class LaunchVelocity:
         Launch angle from the vertical (rad).
     distance, gravity : float
         The horizontal gap and the gravitational acceleration used (embodied units).
+
+    Examples
+    --------
+    >>> lv = launch_velocity(3.0, 9.81, 45.0, degrees=True)
+    >>> round(lv.vertical * lv.flight_time - 0.5 * 9.81 * lv.flight_time**2, 12)
+    0.0
+    >>> round(lv.horizontal * lv.flight_time, 12)
+    3.0
     """
 
     speed: float
@@ -507,6 +515,14 @@ class JumpPlan:
     stats : mapping
         Solver status, iteration count, solve time and whether the compiled problem
         came from the cache.
+
+    Examples
+    --------
+    >>> plan = plan_jump(lambda t: np.exp(-t / 0.1) / 0.1, v_launch=20.0, stroke=0.6)
+    >>> plan.t.shape, plan.solver, round(plan.end_velocity, 9)
+    ((251,), 'pdas', 20.0)
+    >>> sorted(plan.to_dict())[:3]
+    ['acceleration', 'dt', 'duration']
     """
 
     t: FloatArray
@@ -606,7 +622,12 @@ _CACHE: dict[tuple[int, str, str], Any] = {}
 
 
 def clear_plan_cache() -> None:
-    """Forget every compiled jump QP (they are rebuilt on the next :func:`plan_jump`)."""
+    """Forget every compiled jump QP (they are rebuilt on the next :func:`plan_jump`).
+
+    Examples
+    --------
+    >>> clear_plan_cache()
+    """
     _CACHE.clear()
 
 

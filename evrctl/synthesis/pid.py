@@ -71,6 +71,13 @@ class PIDState:
         Shaped (rate-limited and filtered) setpoint; ``None`` before the first update.
     output : float or ndarray or None
         Last command.
+
+    Examples
+    --------
+    >>> pid = EmbodiedPID(1.0, 0.5)
+    >>> _ = pid.update(1.0, 0.0, dt=0.1)
+    >>> pid.state.integral, pid.state.output
+    (0.05, 1.05)
     """
 
     integral: Any
