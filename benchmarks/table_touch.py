@@ -31,10 +31,10 @@ import numpy as np
 DIST = [0.5, 0.75, 1.0, 1.5, 2.25, 3.5]
 BS = [0.5, 1.0, 2.0]
 MIN_DIST = {0.5: 0.5, 1.0: 0.75, 2.0: 1.5}
-PAPER_T1_TARGET = {0.5: [1.00, 0.61, 1.37, 4.62, 7.42, 20.80],
+PAPER_T1_TARGET: dict[float, list[float | None]] = {0.5: [1.00, 0.61, 1.37, 4.62, 7.42, 20.80],
                    1.0: [None, 0.66, 1.17, 3.05, 5.91, 3.61],
                    2.0: [None, None, None, 14.87, 7.00, 6.53]}
-PAPER_T1_BODY = {0.5: [4.51, 6.08, 5.33, 2.33, 7.19, 21.28],
+PAPER_T1_BODY: dict[float, list[float | None]] = {0.5: [4.51, 6.08, 5.33, 2.33, 7.19, 21.28],
                  1.0: [None, 6.00, 6.90, 3.16, 11.52, 6.08],
                  2.0: [None, None, None, 12.30, 2.01, 3.66]}
 WIDTHS = [0.0375, 0.075, 0.15]
@@ -44,7 +44,7 @@ PAPER_T2_OPEN = {0.5: [8.22, 2.21, 3.16], 1.0: [7.03, 2.91, 2.20], 2.0: [16.99, 
 PAPER_T2_BODY = {0.5: [19.88, 4.74, 4.14], 1.0: [21.39, 8.98, 5.69], 2.0: [12.57, 20.66, 10.07]}
 
 
-def touch_trial(job: tuple[float, float, float, int, str]) -> dict[str, Any]:
+def touch_trial(job: tuple[float, float, float, int, Any]) -> dict[str, Any]:
     """Left and right touches of one trial; errors in percent."""
     from evrctl.hardware.rover import Rover
     from evrctl.tasks.touch import touch
@@ -71,7 +71,7 @@ def touch_trial(job: tuple[float, float, float, int, str]) -> dict[str, Any]:
     }
 
 
-def open_trial(job: tuple[float, float, int, str]) -> dict[str, Any]:
+def open_trial(job: tuple[float, float, int, Any]) -> dict[str, Any]:
     """One clearing trial on an opening (body 25.4 cm, no pan turning radius)."""
     from evrctl.hardware.rover import Rover
     from evrctl.tasks.clear import clear
@@ -124,8 +124,9 @@ def main() -> None:
     print(f"render={args.render}, {args.trials} trials per cell, wall {wall:.0f} s, "
           f"{len(r1) * 2} touches ({n_fail} not ok), {len(r2)} clearing runs")
     print("\nTable 1: mean abs error (%) ours | paper | limit (paper/2)")
-    for title, key, paper in (("target width", "target_err", PAPER_T1_TARGET),
-                              ("body width", "body_err", PAPER_T1_BODY)):
+    t1: list[tuple[str, str, dict[float, list[float | None]]]] = [
+        ("target width", "target_err", PAPER_T1_TARGET), ("body width", "body_err", PAPER_T1_BODY)]
+    for title, key, paper in t1:
         print(f"\n{title:<14}" + "".join(f"{int(d * 100):>10} cm" for d in DIST))
         for b in BS:
             ours, pap = [], []
@@ -142,15 +143,16 @@ def main() -> None:
     print("\nTable 2 (150 cm): mean abs error (%) ours | paper")
     hdr = "".join(f"{w * 100:>12.2f} cm" for w in WIDTHS)
     print(f"\n{'target width':<14}{hdr}")
-    for key, paper, title in (("target_err", PAPER_T2_TARGET, "target"),
-                              ("body_err", PAPER_T2_BODY, "body")):
+    t2: list[tuple[str, dict[float, list[float]], str]] = [
+        ("target_err", PAPER_T2_TARGET, "target"), ("body_err", PAPER_T2_BODY, "body")]
+    for key, paper2, title in t2:
         print(f"-- {title} width error")
         for b in BS:
             ours, pap = [], []
             for j, w in enumerate(WIDTHS):
                 rows = [r for r in r1 if r["b"] == b and r["dist"] == 1.5 and r["width"] == w]
                 v = agg(rows, key)
-                p = paper[b][j]
+                p = paper2[b][j]
                 ours.append(_cell(v, p / 2))
                 pap.append(f"{p:>13.2f}   ")
                 worst_ratio = max(worst_ratio, v / (p / 2))

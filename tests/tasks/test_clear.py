@@ -1,0 +1,98 @@
+"""Uncalibrated clearing on the simulated Rover, against its ground truth."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import matplotlib
+import numpy as np
+import pytest
+
+from evrctl.cli import main as cli_main
+from evrctl.exceptions import ArgumentError
+from evrctl.hardware.rover import Rover, body_extent
+from evrctl.synthesis.contact import BodyHull
+from evrctl.tasks.clear import ClearResult, clear
+from evrctl.tasks.touch import measure_body
+
+matplotlib.use("Agg")
+
+BODY = 0.254  # physical body width across the forward direction (m)
+
+
+def _hull(b: float) -> BodyHull:
+    ext = [body_extent(d, pan_radius=0.0) / b for d in ("left", "right")]
+    return BodyHull.from_touches([np.pi / 2, -np.pi / 2], ext)
+
+
+@pytest.mark.parametrize("b", [0.5, 1.0, 2.0])
+@pytest.mark.parametrize("ratio", [0.95, 1.05])
+def test_decision_for_openings_5_percent_off(b: float, ratio: float) -> None:
+    ow = BODY * ratio
+    rover = Rover(b=b, target="opening", opening_width=ow, pan_radius=0.0,
+                  lateral_offset=-0.08, seed=3)
+    res = clear(rover, _hull(b), seed=3)
+    final = rover.step([0.0, 0.0]).truth
+    assert res.status == "ok", res.message
+    assert res.opening_width == pytest.approx(ow / b, rel=3e-3)
+    assert res.fits is (ratio > 1)
+    assert res.action == ("pass" if ratio > 1 else "stop")
+    assert final["passed"] is (ratio > 1)
+    assert final["collided"] is False
+    if ratio < 1:  # stopped in front, at rest, about twice the body width away
+        assert final["Z"] == pytest.approx(2 * BODY, rel=0.1)
+        assert np.allclose(final["velocity"], 0.0, atol=0.01)
+
+
+def test_clear_with_measured_body() -> None:
+    hull = measure_body(lambda d: Rover(b=1.0, distance=0.75, approach=d, pan_radius=0.0,
+                                        seed=2), ("left", "right"), seed=2)
+    assert hull.width(0.0) == pytest.approx(BODY, rel=3e-3)
+    rover = Rover(b=1.0, target="opening", opening_width=0.3, pan_radius=0.0, seed=2)
+    res = clear(rover, hull, seed=2)
+    assert res.status == "ok" and res.passed
+    assert rover.step([0.0, 0.0]).truth["passed"]
+
+
+def test_lost_opening_far_away_stops() -> None:
+    # the opening is so far off-centre that it leaves the image during the oscillation
+    rover = Rover(b=2.0, target="opening", opening_width=0.3, lateral_offset=0.9,
+                  distance=1.0, pan_radius=0.0, seed=0)
+    res = clear(rover, body_width=0.127, seed=0)
+    assert res.status in ("target_lost", "not_exciting")
+    assert rover.step([0.0, 0.0]).truth["u_commanded"] == (0.0, 0.0)
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ArgumentError):
+        clear(Rover(target="opening", seed=0))
+    with pytest.raises(ArgumentError):
+        clear(Rover(target="opening", seed=0), body_width=-1.0)
+
+
+def test_result_outputs() -> None:
+    res = clear(Rover(target="opening", opening_width=0.2, pan_radius=0.0, seed=0),
+                body_width=BODY, seed=0)
+    assert isinstance(res, ClearResult)
+    assert not res.fits and res.action == "stop"
+    assert "does not fit" in res.summary()
+    d = res.to_dict(timeline=True)
+    json.dumps(d)
+    assert d["schema"] == "evrctl.clear/1"
+    assert d["decision"]["fits"] is False
+    fig = res.plot(truth={"opening_width": 0.2})
+    assert len(fig.axes) == 10
+
+
+def test_cli_clear(capsys: pytest.CaptureFixture[str]) -> None:
+    code = cli_main(["clear", "--json", "--opening", "0.3", "--pan-radius", "0", "--seed", "1"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert out["decision"]["fits"] is True and out["outcome"]["passed"] is True
+    assert out["truth"]["passed"] is True
+    assert out["decision"]["body_width"] == pytest.approx(BODY, rel=3e-3)
+    assert out["estimates"]["opening_width"]["value"] == pytest.approx(0.3, rel=3e-3)
+    code = cli_main(["clear", "--no-progress", "--opening", "0.2", "--body-width", "0.254"])
+    text: Any = capsys.readouterr().out
+    assert code == 0 and "does not fit" in text
