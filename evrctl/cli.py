@@ -27,6 +27,8 @@ SUBCOMMANDS.append(("clear", "evrctl.tasks.clear",
                     "measure an opening, decide whether the body fits, pass or stop"))
 SUBCOMMANDS.append(("identify", "evrctl.identify_cli",
                     "fit a recorded log (t, phi, u): embodied estimates with 1-sigma"))
+SUBCOMMANDS.append(("sweep", "evrctl.sweep",
+                    "run a parameter grid of a task on processes or a Dask cluster"))
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,164 @@
+"""``evrctl sweep``: grids, local pool vs Dask LocalCluster (same CSV), resume, outputs."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from evrctl.exceptions import ArgumentError
+from evrctl.sweep import Cell, build_cells, parse_grid, run_cli, sweep
+
+HAVE_JUMP = importlib.util.find_spec("evrctl.tasks.jump") is not None
+HAVE_DASK = importlib.util.find_spec("distributed") is not None
+
+
+def test_parse_grid() -> None:
+    g = parse_grid(["distance=1,2.5,4", "render=projected", "q=-0.5:0.5:26"])
+    assert g["distance"] == [1, 2.5, 4]
+    assert g["render"] == ["projected"]
+    assert len(g["q"]) == 26 and g["q"][0] == -0.5 and g["q"][-1] == 0.5
+    with pytest.raises(ArgumentError, match="expected NAME=V1,V2"):
+        parse_grid(["distance"])
+    with pytest.raises(ArgumentError, match="given twice"):
+        parse_grid(["b=1", "b=2"])
+
+
+def test_build_cells_product_and_one_factor() -> None:
+    grid = {"distance": [0.75, 1.5, 3.5], "b": [0.5, 1.0, 2.0]}
+    cells = build_cells("touch", grid, trials=5)
+    assert len(cells) == 45 and len({c.key for c in cells}) == 45
+    assert [c.seed for c in cells[:5]] == [0, 1, 2, 3, 4]
+    one = build_cells("touch", grid, one_factor=True, base={"render": "projected"})
+    assert len(one) == 6
+    assert one[0].params == {"render": "projected", "distance": 0.75}
+    with pytest.raises(ArgumentError, match="unknown touch parameter 'colour'"):
+        build_cells("touch", {"colour": [1]})
+
+
+def _csv(out: Path) -> str:
+    return (out / "results.csv").read_text()
+
+
+TASK = "jump" if HAVE_JUMP else "touch"
+SMALL_GRID = ({"distance": [2.0, 3.0]} if HAVE_JUMP else {"b": [1.0, 2.0]})
+SMALL_BASE = ({"render": "projected"} if HAVE_JUMP else {"distance": 1.5,
+                                                           "render": "projected"})
+
+
+@pytest.mark.skipif(not HAVE_DASK, reason="dask.distributed not installed")
+def test_dask_local_cluster_gives_the_same_csv_as_the_local_pool(tmp_path: Path) -> None:
+    from dask.distributed import LocalCluster
+
+    pool = sweep(TASK, SMALL_GRID, base=SMALL_BASE, out=tmp_path / "pool", workers=2,
+                 progress=False, figures=False)
+    sweep(TASK, SMALL_GRID, base=SMALL_BASE, out=tmp_path / "inline", workers=1,
+                   progress=False, figures=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        dask = sweep(TASK, SMALL_GRID, base=SMALL_BASE, out=tmp_path / "dask",
+                     scheduler=cluster.scheduler_address, progress=False, figures=False)
+    assert dask.backend.startswith("dask")
+    assert pool.backend.startswith("processes")
+    assert _csv(tmp_path / "pool") == _csv(tmp_path / "dask") == _csv(tmp_path / "inline")
+    assert all(r["status"] == "ok" for r in pool.rows)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (HAVE_DASK and HAVE_JUMP), reason="needs dask and the jump task")
+def test_eight_jump_cells_on_a_local_cluster_match_the_local_pool(tmp_path: Path) -> None:
+    from dask.distributed import LocalCluster
+
+    grid = {"distance": [1.0, 2.0, 3.0, 4.0], "tau": [0.05, 0.2]}
+    base = {"render": "projected"}
+    pool = sweep("jump", grid, base=base, out=tmp_path / "pool", workers=2, progress=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        sweep("jump", grid, base=base, out=tmp_path / "dask",
+              scheduler=cluster.scheduler_address, progress=False)
+    assert len(pool.rows) == 8
+    assert _csv(tmp_path / "pool") == _csv(tmp_path / "dask")
+
+
+def test_interrupted_sweep_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    argv = [sys.executable, "-m", "evrctl.cli", "sweep", "touch", "--grid", "b=0.5,1,2",
+            "--set", "distance=1.5", "--set", "render=projected", "--workers", "1",
+            "--out", str(out), "--no-progress", "--no-figures"]
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    cells = out / "cells"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if cells.exists() and len(list(cells.glob("*.json"))) >= 1:
+            break
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    done = len(list(cells.glob("*.json")))
+    assert 1 <= done <= 3
+    res = sweep("touch", {"b": [0.5, 1, 2]}, base={"distance": 1.5, "render": "projected"},
+                out=out, progress=False, figures=False)
+    assert res.reused == done and res.computed == 3 - done
+    again = sweep("touch", {"b": [0.5, 1, 2]}, base={"distance": 1.5, "render": "projected"},
+                  out=out, progress=False, figures=False)
+    assert again.computed == 0 and again.reused == 3
+    sweep("touch", {"b": [0.5, 1, 2]}, base={"distance": 1.5, "render": "projected"},
+                  out=tmp_path / "fresh", progress=False, figures=False)
+    assert _csv(out) == _csv(tmp_path / "fresh")
+
+
+def test_cell_files_are_complete_json(tmp_path: Path) -> None:
+    res = sweep("touch", {"b": [2.0]}, base={"distance": 1.5}, out=tmp_path, progress=False,
+                figures=False)
+    (path,) = list((tmp_path / "cells").glob("*.json"))
+    doc = json.loads(path.read_text())
+    assert doc["cell"]["key"] == res.cells[0].key == path.stem
+    # The estimate is in embodied units: target width 0.15 m / b.
+    assert doc["row"]["target_width"] == pytest.approx(0.15 / 2.0, rel=0.01)
+    assert doc["row"]["body_width"] == pytest.approx(0.191 / 2.0, rel=0.02)
+
+
+def test_touch_tables_and_figures(tmp_path: Path) -> None:
+    res = sweep("touch", {"distance": [0.75, 1.5], "b": [1.0]}, base={"render": "projected"},
+                out=tmp_path, progress=False)
+    names = {p.name for p in res.files}
+    assert {"results.csv", "touch_widths.png", "table_target_width_error_pct_by_distance.md",
+            "table_body_width_error_pct_by_distance.md"} <= names
+    table = (tmp_path / "table_target_width_error_pct_by_distance.md").read_text()
+    assert "(paper 0.66)" in table and "(paper 3.05)" in table  # Table 1, b = 1
+
+
+def test_cli_errors_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                           monkeypatch: pytest.MonkeyPatch) -> None:
+    import argparse
+
+    from evrctl.sweep import add_cli_arguments
+
+    p = argparse.ArgumentParser()
+    add_cli_arguments(p)
+    assert run_cli(p.parse_args(["touch", "--grid", "colour=1", "--out", str(tmp_path)])) == 2
+    assert "unknown touch parameter 'colour'" in capsys.readouterr().err
+    assert run_cli(p.parse_args(["touch", "--out", str(tmp_path)])) == 2
+    assert "nothing to sweep" in capsys.readouterr().err
+    assert run_cli(p.parse_args(["touch", "--preset", "nope", "--out", str(tmp_path)])) == 2
+    assert "no preset 'nope'" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    code = run_cli(p.parse_args(["touch", "--grid", "b=1", "--set", "distance=1.5",
+                                 "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path)]))
+    assert code == 2
+    assert 'pip install "evrctl[dask]"' in capsys.readouterr().err
+
+
+def test_cell_key_is_stable() -> None:
+    a = Cell("touch", {"b": 1.0, "distance": 1.5}, 0, 0)
+    b = Cell("touch", {"distance": 1.5, "b": 1.0}, 0, 0)
+    assert a.key == b.key
+    assert a.key != Cell("touch", {"b": 1.0, "distance": 1.5}, 1, 1).key
