@@ -377,7 +377,10 @@ class Driver:
         good = self.rec.frame(obs, phase)
         self.last = obs
         if self.progress is not None:
-            self.progress.update(self.dt)
+            bar = self.progress
+            if bar.n + self.dt > bar.total:
+                bar.total = round(bar.n + 1.0, 1)
+            bar.update(self.dt)
         if not good and float(obs.t) - self.rec.last_good_time > self.max_blind:
             why = self.rec.last_lost or "no frames"
             status = "frames_dropped" if "drop" in why else "target_lost"
@@ -451,6 +454,8 @@ class MeasureOptions:
     target_std: float
     lag: float | None
     min_frames: int = 20
+    estimator: str = "batch"  # "batch" (whole phase, lagged regressor) or "paper"
+    window: float = 3.0
 
 
 def measure(driver: Driver, opts: MeasureOptions) -> BatchFit:
@@ -473,8 +478,15 @@ def measure(driver: Driver, opts: MeasureOptions) -> BatchFit:
         if not np.any(ua != 0.0):
             raise TaskAbort("not_exciting", "the oscillation is not exciting: it applied no "
                                             "command (u = 0), b/d is not identifiable")
+        paper = opts.estimator == "paper"
+        if paper:  # eq. (embodieddoubleintestunbiased) on the last window, u as acceleration
+            keep = tf >= t_end - opts.window
+            tf, phi = tf[keep], phi[keep]
+            if tf.size < opts.min_frames:
+                raise TaskAbort("frames_dropped", f"only {tf.size} usable frames in the window")
         try:
-            fit = fit_measurement(tf, phi, t_seg, ua, dt, leak=driver.leak, lag=opts.lag)
+            fit = fit_measurement(tf, phi, t_seg, ua, dt, leak=0.0 if paper else driver.leak,
+                                  lag=0.0 if paper else opts.lag)
         except (np.linalg.LinAlgError, ValueError, EvrError) as exc:
             raise TaskAbort("not_exciting", f"the fit of the oscillation failed: {exc}") from exc
         k_std = math.sqrt(max(fit.cov[2, 2], 0.0))
@@ -485,7 +497,7 @@ def measure(driver: Driver, opts: MeasureOptions) -> BatchFit:
                 f"{k_std:.3g} (needs > 5 sigma), min eigenvalue of the normalised Gram "
                 f"matrix {fit.min_eig:.3g} (threshold 1e-9)")
         rel = fit.d_over_b_std / fit.d_over_b
-        if rel <= opts.target_std or t_end + opts.extend_step > opts.max_duration + 1e-9:
+        if paper or rel <= opts.target_std or t_end + opts.extend_step > opts.max_duration + 1e-9:
             return fit
         t_end += opts.extend_step
 
@@ -551,6 +563,9 @@ def approach(driver: Driver, fit: BatchFit, opts: ApproachOptions) -> ApproachOu
     t_now = rec.t[-1] if rec.t else 0.0
     duration = max(z0 - opts.goal, 0.0) / opts.speed + opts.extra_time
     t_start = t_now
+    if driver.progress is not None:
+        driver.progress.total = round(t_now + duration + 1.0, 1)
+        driver.progress.refresh()
     win_t: deque[float] = deque()
     win_z: deque[float] = deque()
     established = False

@@ -375,6 +375,7 @@ def touch(
     leak: float | None = None,
     actuator_lag: float | None = None,
     window: float = 3.0,
+    estimator: Literal["batch", "paper"] = "batch",
     stall_time: float = 1.0,
     dwell: float = 0.5,
     max_blind: float = 0.5,
@@ -423,6 +424,11 @@ def touch(
         Velocity-loop time constant (s) if known; default estimated.
     window : float
         Sliding window of the timeline's estimates (s; the paper's 3 s).
+    estimator : {"batch", "paper"}
+        ``"batch"`` (default): the whole measurement phase with the emulation and
+        velocity-lag regressor, adaptive excitation. ``"paper"``: the paper's pipeline
+        for comparison, eq. (embodieddoubleintestunbiased) on the last ``window``
+        seconds with ``u`` taken as the acceleration.
     stall_time, dwell : float
         Vision contact window and the pushing time after contact over which the
         extent is measured (s).
@@ -466,6 +472,9 @@ def touch(
     if contact not in ("either", "sensor", "vision"):
         raise ArgumentError("contact", None,
                             f"contact must be 'either', 'sensor' or 'vision', got {contact!r}")
+    if estimator not in ("batch", "paper"):
+        raise ArgumentError("estimator", None,
+                            f"estimator must be 'batch' or 'paper', got {estimator!r}")
     if lateral_sign not in (1.0, -1.0, 1, -1):
         raise ArgumentError("lateral_sign", None, "lateral_sign must be +1 or -1")
     exc_fn = _excitation(excitation, amplitude, period)
@@ -474,7 +483,7 @@ def touch(
     drv = Driver(plant, leak=lk, max_blind=max_blind, progress=bar)
     mopts = MeasureOptions(exc_fn, excitation_time, period, max(max_excitation_time,
                                                                  excitation_time),
-                           target_std, actuator_lag)
+                           target_std, actuator_lag, estimator=estimator, window=window)
     aopts = ApproachOptions(approach_speed, 0.0, kp, kd, derivative_filter, float(lateral_sign),
                             contact, stall_time, dwell, extra_time=5.0)
     fit: BatchFit | None = None
@@ -673,7 +682,7 @@ def make_rover(args: argparse.Namespace, **overrides: Any) -> Any:
     w, h = args.resolution
     cam_kw: dict[str, Any] = {"fov": args.fov, "fps": args.fps, "seed": args.seed}
     if args.drop_rate:
-        cam_kw["drop_rate"] = args.drop_rate
+        cam_kw["drop_prob"] = args.drop_rate
     cam = PinholeCamera(int(w), int(h), **cam_kw)
     approach_dir: str | float = args.approach
     try:
