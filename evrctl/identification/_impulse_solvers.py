@@ -86,6 +86,31 @@ class _LagRegressors:
         y = yk[:, self.k] * e + self.u_k * e1 + self.m_k * (self.s - tau * e1)
         return np.where(self.before, 0.0, y)
 
+    def filtered_many(self, taus: FloatArray) -> FloatArray:
+        """:meth:`filtered` for several time constants at once; (n_in, n_tau, N)."""
+        yk = exponential_filter(self.t_u, self.u, taus, hold=self.hold)  # type: ignore[arg-type]
+        tc = taus[:, None]
+        e = np.exp(-self.s[None, :] / tc)
+        e1 = -np.expm1(-self.s[None, :] / tc)
+        y = (
+            yk[:, :, self.k] * e
+            + self.u_k[:, None, :] * e1
+            + self.m_k[:, None, :] * (self.s[None, :] - tc * e1)
+        )
+        return np.where(self.before, 0.0, y)
+
+    def columns_many(self, taus: FloatArray) -> FloatArray:
+        """``∬_{t0}(f_tau * u)`` for several time constants; (n_in, n_tau, N)."""
+        y = self.filtered_many(taus)
+        y0 = y[:, :, :1]
+        tc = taus[:, None]
+        return (
+            self.j2[:, None, :]
+            - tc * self.j1[:, None, :]
+            + tc**2 * (y - y0)
+            + tc * y0 * self.dt[None, None, :]
+        )
+
     def lag_columns(self, tau: float) -> FloatArray:
         """``∬_{t0}(f_tau * u)`` at the frame times, exactly; (n_in, N).
 
@@ -135,6 +160,7 @@ class FirstOrderSolution:
     fitted: FloatArray  # (n_out, N_all)
     cov: FloatArray  # (n_out*p + 1, n_out*p + 1) joint covariance, last = tau
     sigma: FloatArray  # (n_out,) residual std
+    influence: FloatArray  # (n_out, n_loss, p + 1) d [theta, tau] / d phi (loss frames)
     evaluations: int
     status: str
     cost: float
@@ -251,6 +277,15 @@ def first_order_fit(
     scale[scale == 0] = 1.0
     js = jac / scale
     cov = np.linalg.pinv(js.T @ js) / np.outer(scale, scale)
+    # per-output sensitivity of theta to a perturbation of the loss frames (tau included
+    # in the local model, then dropped): rows of J (J'J)^-1
+    influence = np.zeros((n_out, n, p + 1))
+    for k in range(n_out):
+        jk = np.column_stack([A, dA @ theta[:, k]])
+        sk = np.sqrt(np.einsum("ij,ij->j", jk, jk))
+        sk[sk == 0] = 1.0
+        hk = np.linalg.pinv((jk / sk).T @ (jk / sk)) / np.outer(sk, sk)
+        influence[k] = jk @ hk
     return FirstOrderSolution(
         tau=tau,
         theta=np.ascontiguousarray(theta.T),
@@ -259,6 +294,7 @@ def first_order_fit(
         fitted=fitted,
         cov=cov,
         sigma=sigma,
+        influence=influence,
         evaluations=n_eval,
         status=status,
         cost=float(rss.sum()),
@@ -278,6 +314,7 @@ class BasisSolution:
     fitted: FloatArray  # (n_out, N_all)
     cov: FloatArray  # (n_out, p, p)
     sigma: FloatArray
+    influence: FloatArray  # (n_out, n_loss, p)
     solver: str
     status: str
     iterations: int
@@ -297,10 +334,26 @@ def basis_design(
     gravity: bool,
     hold: str,
 ) -> tuple[FloatArray, tuple[str, ...], int]:
-    """Design matrix ``[poly | ∬(f_k * u_j)]`` (N, p); names; number of poly columns."""
-    reg = basis_filtered_double_integral(
-        t_u, u, basis, t, t0=t0, hold=hold, history=True  # type: ignore[arg-type]
-    )
+    """Design matrix ``[poly | ∬(f_k * u_j)]`` (N, p); names; number of poly columns.
+
+    ``t0`` must be ``t[0]``. Exponential bases use the cached-integral identity of the
+    module docstring (one O(M) filter per element; a finite horizon ``H`` through
+    ``f_H * u = (f * u - e^{-H/tau} (f * u)(. - H)) / (1 - e^{-H/tau})``); the result
+    equals :func:`~evrctl.identification.signals.basis_filtered_double_integral` with
+    ``history=True``. FIR bases use that function directly.
+    """
+    if hasattr(basis, "taus"):
+        taus = np.asarray(basis.taus, dtype=np.float64)
+        reg = _LagRegressors(t_u, u, t, t0, hold).columns_many(taus)
+        if basis.horizon is not None and np.isfinite(basis.horizon):
+            hz = float(basis.horizon)
+            shifted = _LagRegressors(t_u + hz, u, t, t0, hold).columns_many(taus)
+            decay = np.exp(-hz / taus)[None, :, None]
+            reg = (reg - decay * shifted) / (1.0 - decay)
+    else:
+        reg = basis_filtered_double_integral(
+            t_u, u, basis, t, t0=t0, hold=hold, history=True  # type: ignore[arg-type]
+        )
     n_in, nb, _ = reg.shape
     poly, pnames = _poly_columns(t - t0, offset, velocity, gravity)
     cols = poly + [reg[j, k] for j in range(n_in) for k in range(nb)]
@@ -324,14 +377,16 @@ def kernel_matrix(kind: str, n: int, alpha: float, rho: float = 0.9) -> FloatArr
 
 def _marginal_likelihood_hyper(
     A: FloatArray, y: FloatArray, n_poly: int, n_in: int, nb: int, kind: str
-) -> tuple[float, float, float]:
-    """Hyperparameters (lambda, alpha, sigma^2) maximising the restricted likelihood.
+) -> tuple[float, float, float, float]:
+    """Hyperparameters ``(gamma, alpha, rho, sigma^2)`` maximising the restricted likelihood.
 
-    The polynomial columns get a flat prior (projected out); the coefficients of each
-    input get ``N(0, lambda K(alpha))``. Evaluated in the ``n_c``-dimensional form via
-    the determinant lemma (no N x N matrices).
+    Model: ``y = A_p theta_p + A_c c + e``, ``e ~ N(0, sigma^2 I)``, flat prior on the
+    polynomial part (projected out), ``c ~ N(0, sigma^2 gamma K(alpha, rho))`` per input.
+    ``sigma^2`` is concentrated out (closed form) and the likelihood is evaluated in the
+    ``n_c``-dimensional Woodbury form (no N x N matrices); ``alpha`` (and ``rho`` for "dc")
+    on a grid, ``log gamma`` by a bounded scalar search per grid point.
     """
-    from scipy.optimize import minimize
+    from scipy.optimize import minimize_scalar
 
     if n_poly:
         qp, _ = np.linalg.qr(A[:, :n_poly])
@@ -340,37 +395,46 @@ def _marginal_likelihood_hyper(
     else:
         Ac, yc = A[:, n_poly:], y
     n_eff = A.shape[0] - n_poly
+    sc = np.sqrt(np.einsum("ij,ij->j", Ac, Ac))
+    sc[sc == 0] = 1.0
     G = Ac.T @ Ac
     g = Ac.T @ yc
     yy = float(yc @ yc)
+    log_g_scale = float(np.log(n_eff / float(np.mean(sc**2))))  # gamma ~ 1/mean Gram diag
 
-    def nll(x: FloatArray) -> float:
-        lam, alpha, s2 = np.exp(x[0]), 1 / (1 + np.exp(-x[1])), np.exp(x[2])
-        K = np.kron(np.eye(n_in), kernel_matrix(kind, nb, alpha)) * lam
-        w, V = np.linalg.eigh(K)
-        w = np.clip(w, 0, None)
-        L = V * np.sqrt(w)
-        M = np.eye(L.shape[1]) + (L.T @ G @ L) / s2
-        try:
-            c = np.linalg.cholesky(M)
-        except np.linalg.LinAlgError:
-            return 1e300
-        logdet = n_eff * np.log(s2) + 2 * np.sum(np.log(np.diag(c)))
-        z = np.linalg.solve(c, L.T @ g) / s2
-        quad = yy / s2 - float(z @ z)
-        return float(0.5 * (logdet + quad))
+    best = (np.inf, 1.0, 0.5, 0.9, yy / max(n_eff, 1))
+    rhos = (0.9,) if kind == "tc" else (0.5, 0.9, 0.98)
+    for rho in rhos:
+        for alpha in (0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.98, 0.995):
+            K = np.kron(np.eye(n_in), kernel_matrix(kind, nb, alpha, rho))
+            K = K + 1e-10 * float(np.trace(K)) / K.shape[0] * np.eye(K.shape[0])
+            L = np.linalg.cholesky(K)
+            LGL = L.T @ G @ L
+            w = L.T @ g
 
-    s2_0 = max(yy / max(n_eff, 1), 1e-30) * 0.1
-    best = None
-    for a0 in (0.5, 0.8, 0.95):
-        x0 = np.array([0.0, np.log(a0 / (1 - a0)), np.log(s2_0)])
-        r = minimize(nll, x0, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6,
-                                                              "maxiter": 600})
-        if best is None or r.fun < best.fun:
-            best = r
-    assert best is not None
-    x = best.x
-    return float(np.exp(x[0])), float(1 / (1 + np.exp(-x[1]))), float(np.exp(x[2]))
+            def nll(log_gamma: float, LGL: FloatArray = LGL, w: FloatArray = w) -> float:
+                gam = float(np.exp(log_gamma))
+                M = np.eye(LGL.shape[0]) + gam * LGL
+                try:
+                    c = np.linalg.cholesky(M)
+                except np.linalg.LinAlgError:
+                    return 1e300
+                z = np.linalg.solve(c, w)
+                Q = yy - gam * float(z @ z)
+                if not Q > 0:
+                    return 1e300
+                return float(0.5 * (n_eff * np.log(Q / n_eff) + 2 * np.sum(np.log(np.diag(c)))))
+
+            r = minimize_scalar(
+                nll, bounds=(log_g_scale - 25, log_g_scale + 25), method="bounded",
+                options={"xatol": 1e-3},
+            )
+            if r.fun < best[0]:
+                gam = float(np.exp(r.x))
+                M = np.eye(LGL.shape[0]) + gam * LGL
+                z = np.linalg.solve(np.linalg.cholesky(M), w)
+                best = (float(r.fun), gam, alpha, rho, (yy - gam * float(z @ z)) / n_eff)
+    return best[1], best[2], best[3], best[4]
 
 
 def solve_bounded_ls(
@@ -383,18 +447,21 @@ def solve_bounded_ls(
 ) -> tuple[FloatArray, str, str, int]:
     """``min ||A x - y||^2 (+ x' reg x)`` s.t. ``x >= lb`` through ``qpsolvers``.
 
-    Columns are equilibrated first. Returns ``(x, solver, status, iterations)``.
+    Unbounded columns (``lb = -inf``, e.g. offset, velocity, gravity; ``reg`` must vanish
+    on them) are eliminated exactly by a QR projection, the bounded ones are
+    equilibrated, the reduced QP goes to ``solver`` and its solution is polished by an
+    exact KKT solve on the detected free set. Returns ``(x, solver, status, iterations)``.
     """
-    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
-    norms[norms == 0] = 1.0
-    As = A / norms
-    P = As.T @ As
-    if reg is not None:
-        P = P + reg / np.outer(norms, norms)
-    q = -(As.T @ y)
-    if not np.isfinite(lb).any():
-        x = np.linalg.lstsq(P, -q, rcond=None)[0]
-        return x / norms, "lstsq", "optimal", 0
+    free_cols = ~np.isfinite(lb)
+    bnd = ~free_cols
+    if not bnd.any():
+        sc = np.sqrt(np.einsum("ij,ij->j", A, A))
+        sc[sc == 0] = 1.0
+        Pf = (A / sc).T @ (A / sc)
+        if reg is not None:
+            Pf = Pf + reg / np.outer(sc, sc)
+        x = np.linalg.lstsq(Pf, (A / sc).T @ y, rcond=None)[0] / sc
+        return x, "lstsq", "optimal", 0
     import qpsolvers
 
     if solver not in qpsolvers.available_solvers:
@@ -405,15 +472,27 @@ def solve_bounded_ls(
             status="unavailable",
             solver=solver,
         )
-    lbs = np.where(np.isfinite(lb), lb * norms, -np.inf)
-    problem = qpsolvers.Problem(P, q, lb=np.where(np.isfinite(lbs), lbs, -1e20))
+    Af, Ab = A[:, free_cols], A[:, bnd]
+    if Af.shape[1]:
+        qf, rf = np.linalg.qr(Af)
+        Ab_p = Ab - qf @ (qf.T @ Ab)
+        y_p = y - qf @ (qf.T @ y)
+    else:
+        Ab_p, y_p = Ab, y
+    norms = np.sqrt(np.einsum("ij,ij->j", Ab_p, Ab_p))
+    norms[norms == 0] = 1.0
+    As = Ab_p / norms
+    P = As.T @ As
+    if reg is not None:
+        P = P + reg[np.ix_(bnd, bnd)] / np.outer(norms, norms)
+    P = (P + P.T) / 2
+    q = -(As.T @ y_p)
+    lbs = lb[bnd] * norms
     kwargs: dict[str, Any] = {}
     if solver == "proxqp":
-        kwargs = {"eps_abs": 1e-12, "eps_rel": 0.0, "max_iter": 10000}
-    elif solver == "cvxopt":
-        kwargs = {"abstol": 1e-14, "reltol": 1e-14, "feastol": 1e-12}
+        kwargs = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 20000}
     try:
-        sol = qpsolvers.solve_problem(problem, solver=solver, **kwargs)
+        sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, lb=lbs), solver=solver, **kwargs)
     except Exception as exc:  # solver back-ends raise their own exception types
         raise EstimationError(
             f"QP solver {solver!r} failed: {exc} (hint: try another solver, e.g. "
@@ -421,47 +500,79 @@ def solve_bounded_ls(
             status="exception",
             solver=solver,
         ) from exc
-    if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
+    if sol.x is None or not np.all(np.isfinite(sol.x)):
         raise EstimationError(
-            f"QP solver {solver!r} did not find a solution (hint: check the data for "
-            "outliers, or try another solver)",
+            f"QP solver {solver!r} returned no solution (status found={sol.found}; hint: "
+            "check the data for outliers or try another solver, e.g. solver='cvxopt')",
             status="not_found",
             solver=solver,
         )
-    x = np.asarray(sol.x, dtype=np.float64)
     iters = 0
     info = sol.extras.get("info") if isinstance(sol.extras, dict) else None
     if info is not None and hasattr(info, "iter"):
         iters = int(info.iter)
     elif isinstance(sol.extras, dict) and "iterations" in sol.extras:
         iters = int(sol.extras["iterations"])
-    # polish: exact least squares on the free set (removes solver tolerance)
-    x = _polish(P, q, x, lbs)
-    return x / norms, solver, "optimal", iters
+    reg_s = None if reg is None else reg[np.ix_(bnd, bnd)] / np.outer(norms, norms)
+    xb, kkt = _polish(As, y_p, reg_s, np.asarray(sol.x, dtype=np.float64), lbs)
+    if not kkt:
+        raise EstimationError(
+            f"QP solver {solver!r} stopped at a point that violates the optimality "
+            f"conditions (found={sol.found}; hint: try another solver, e.g. "
+            f"solver={'cvxopt' if solver != 'cvxopt' else 'proxqp'!r})",
+            status="not_optimal",
+            solver=solver,
+        )
+    status = "optimal" if sol.found else "polished"
+    x = np.zeros(A.shape[1])
+    x[bnd] = xb / norms
+    if Af.shape[1]:
+        x[free_cols] = np.linalg.solve(rf, qf.T @ (y - Ab @ x[bnd]))
+    return x, solver, status, iters
 
 
-def _polish(P: FloatArray, q: FloatArray, x: FloatArray, lb: FloatArray) -> FloatArray:
-    """Refine a QP solution by solving the KKT system on its free set (a few passes)."""
-    x = np.maximum(x, np.where(np.isfinite(lb), lb, -np.inf))
-    for _ in range(20):
-        grad = P @ x + q
-        active = np.isfinite(lb) & (x <= lb + 1e-10 * (1 + np.abs(lb))) & (grad >= 0)
-        free = ~active
-        xn = np.where(active, lb, 0.0)
-        if free.any():
-            rhs = -q[free] - P[np.ix_(free, ~free)] @ xn[~free]
-            try:
-                xn[free] = np.linalg.solve(P[np.ix_(free, free)], rhs)
-            except np.linalg.LinAlgError:
-                return x
-        if np.all(xn[np.isfinite(lb)] >= lb[np.isfinite(lb)] - 1e-14):
-            grad = P @ xn + q
-            if np.all(grad[active] >= -1e-9 * (1 + np.abs(q[active]))):
-                return xn
+def _polish(
+    As: FloatArray,
+    ys: FloatArray,
+    Rc: FloatArray | None,
+    x: FloatArray,
+    lb: FloatArray,
+) -> tuple[FloatArray, bool]:
+    """Refine a QP point of ``min ||As x - ys||^2 + x'Rc x``, ``x >= lb``.
+
+    One exact least-squares solve on the solver's free set (entries clearly above their
+    bound), kept if feasible and not worse; then the KKT conditions are checked with a
+    tolerance relative to the gradient scale. Returns the point and whether KKT holds.
+    """
+    if Rc is not None:
+        w, V = np.linalg.eigh((Rc + Rc.T) / 2)
+        Ls = (V * np.sqrt(np.clip(w, 0.0, None))).T
+        As = np.vstack([As, Ls])
+        ys = np.concatenate([ys, np.zeros(Ls.shape[0])])
+
+    def cost(z: FloatArray) -> float:
+        r = As @ z - ys
+        return float(r @ r)
+
+    x = np.maximum(x, lb)
+    span = max(float(np.abs(x).max()), 1e-300)
+    active = x <= lb + 1e-7 * span
+    free = ~active
+    if free.any():
+        xn = np.where(active, lb, x)
+        xn[free] = np.linalg.lstsq(
+            As[:, free], ys - As[:, active] @ xn[active], rcond=None
+        )[0]
+        if np.all(xn >= lb) and cost(xn) <= cost(x):
             x = xn
-            continue
-        return x
-    return x
+    grad = As.T @ (As @ x - ys)
+    g_scale = 1.0 + float(np.abs(As.T @ ys).max())
+    on_bound = x <= lb + 1e-7 * span
+    ok = bool(
+        np.all(np.abs(grad[~on_bound]) <= 1e-5 * g_scale)
+        and np.all(grad[on_bound] >= -1e-5 * g_scale)
+    )
+    return x, ok
 
 
 def basis_fit(
@@ -486,6 +597,7 @@ def basis_fit(
         lb[n_poly:] = 0.0
     theta = np.zeros((n_out, p))
     cov = np.zeros((n_out, p, p))
+    influence = np.zeros((n_out, n, p))
     sigma = np.zeros(n_out)
     hyper: dict[str, float] = {}
     used, status, iters = "lstsq", "optimal", 0
@@ -502,11 +614,12 @@ def basis_fit(
                         f"regularization must be None, 'tc', 'dc' or a float, got "
                         f"{regularization!r}",
                     )
-                lam, alpha, s2 = _marginal_likelihood_hyper(A, y, n_poly, n_in, nb,
-                                                            regularization)
-                K = np.kron(np.eye(n_in), kernel_matrix(regularization, nb, alpha)) * lam
-                hyper = {"lambda": lam, "alpha": alpha, "sigma2": s2}
-                reg_c = s2 * np.linalg.pinv(K, rcond=1e-12, hermitian=True)
+                gam, alpha, rho, s2 = _marginal_likelihood_hyper(
+                    A, y, n_poly, n_in, nb, regularization
+                )
+                K = np.kron(np.eye(n_in), kernel_matrix(regularization, nb, alpha, rho))
+                hyper = {"gamma": gam, "alpha": alpha, "rho": rho, "sigma2": s2}
+                reg_c = np.linalg.pinv(gam * K, rcond=1e-12, hermitian=True)
             else:
                 lam_r = float(regularization)
                 if not np.isfinite(lam_r) or lam_r < 0:
@@ -523,17 +636,22 @@ def basis_fit(
         theta[k] = x
         r = y - A @ x
         cost += float(r @ r) + (float(x @ reg @ x) if reg is not None else 0.0)
-        active = np.isfinite(lb) & (x <= lb + 1e-12)
-        free = ~active
-        dof = max(n - int(free.sum()), 1)
+        # covariance over *all* parameters (bounds ignored): conservative, and it shows
+        # the weak directions of an ill-conditioned basis instead of hiding them behind
+        # the active set
+        dof = max(n - p, 1)
         sigma[k] = np.sqrt(float(r @ r) / dof)
-        H = A[:, free].T @ A[:, free]
+        H = A.T @ A
         if reg is not None:
-            H = H + reg[np.ix_(free, free)]
+            H = H + reg
         sc = np.sqrt(np.diag(H))
         sc[sc == 0] = 1.0
-        Hi = np.linalg.pinv(H / np.outer(sc, sc), rcond=1e-15) / np.outer(sc, sc)
-        cov[k][np.ix_(free, free)] = sigma[k] ** 2 * Hi
+        w, V = np.linalg.eigh(H / np.outer(sc, sc))
+        w = np.maximum(w, 1e-15 * float(w.max()))
+        Hi = (V / w) @ V.T / np.outer(sc, sc)
+        free = np.ones(p, dtype=bool)
+        cov[k] = sigma[k] ** 2 * Hi
+        influence[k][:, free] = A[:, free] @ Hi
     fitted = (A_all @ theta.T).T
     return BasisSolution(
         theta=theta,
@@ -542,6 +660,7 @@ def basis_fit(
         fitted=fitted,
         cov=cov,
         sigma=sigma,
+        influence=influence,
         solver=used,
         status=status,
         iterations=iters,

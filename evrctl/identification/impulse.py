@@ -398,8 +398,74 @@ class ImpulseEstimate:
 # ------------------------------------------------------------------------ estimation
 
 
-def _delta(grad: FloatArray, cov: FloatArray) -> float:
-    return float(np.sqrt(max(float(grad @ cov @ grad), 0.0)))
+class _Quantisation:
+    """Variance added by structured pixel quantisation (random quantisation phase).
+
+    A quantised measurement ``round(p + Δ) - Δ`` has the error ``e_t = saw(p_t + Δ)``, a
+    deterministic function of the true position: correlated with the regressors and not
+    visible in the residuals. For a phase ``Δ`` uniform on ``[0, 1)`` (in quanta) the
+    errors have covariance ``q² R(p_t - p_s)``, ``R(δ) = 1/12 - {δ}(1 - {δ})/2``. The
+    white part (``1/12`` on the diagonal) is already in the residual variance; the
+    correlated excess is added here through the estimator's influence rows ``k``:
+    ``q² max(0, k' (R - I/12) k)``.
+    """
+
+    def __init__(self, q: float, predicted: FloatArray, influence: FloatArray) -> None:
+        pos = predicted / q
+        dlt = pos[:, None] - pos[None, :]
+        frac = dlt - np.floor(dlt)
+        R = 1.0 / 12.0 - frac * (1.0 - frac) / 2.0
+        np.fill_diagonal(R, 0.0)
+        self.q = q
+        self.R = R
+        self.influence = influence
+
+    def variance(self, grad: FloatArray) -> float:
+        k = self.influence @ grad
+        return self.q**2 * max(0.0, float(k @ self.R @ k))
+
+
+def _detect_quantum(y: FloatArray) -> float | None:
+    """Common quantum of the measurement values (pixel lattice), or ``None``."""
+    v = np.unique(y)
+    if v.size < 3 or v.size > 0.5 * y.size:
+        return None
+    d = np.diff(v)
+    q = float(d.min())
+    if not q > 0:
+        return None
+    ratio = d / q
+    if np.all(np.abs(ratio - np.round(ratio)) < 1e-4):
+        return q
+    return None
+
+
+def _quantiser(
+    quantization: float | str | None, y: FloatArray, predicted: FloatArray, influence: FloatArray
+) -> _Quantisation | None:
+    if quantization is None:
+        return None
+    if isinstance(quantization, str):
+        if quantization != "auto":
+            raise ArgumentError(
+                "quantization", None, f"quantization must be a float, 'auto' or None, got "
+                f"{quantization!r}"
+            )
+        q = _detect_quantum(y)
+    else:
+        q = float(quantization)
+        if not (np.isfinite(q) and q > 0):
+            raise ArgumentError("quantization", None, f"quantization must be > 0, got {q!r}")
+    return None if q is None else _Quantisation(q, predicted, influence)
+
+
+def _delta(
+    grad: FloatArray, cov: FloatArray, quant: _Quantisation | None = None
+) -> float:
+    var = max(float(grad @ cov @ grad), 0.0)
+    if quant is not None:
+        var += quant.variance(grad)
+    return float(np.sqrt(var))
 
 
 def _derived(
@@ -409,6 +475,7 @@ def _derived(
     W: FloatArray,
     u_bar: FloatArray,
     ref: int,
+    quant: _Quantisation | None = None,
 ) -> dict[str, float]:
     """Embodied quantities and their delta-method std for one output.
 
@@ -441,15 +508,15 @@ def _derived(
     g_grad = (e("gravity") + u_bar @ W) / D - grav * W[ref] / D if "gravity" in names else e("x")
     return {
         "dc": D,
-        "dc_std": _delta(W[ref], cov),
+        "dc_std": _delta(W[ref], cov, quant),
         "distance": 1.0 / D,
-        "distance_std": _delta(-W[ref] / D**2, cov),
+        "distance_std": _delta(-W[ref] / D**2, cov, quant),
         "gravity": grav,
-        "gravity_std": _delta(g_grad, cov),
+        "gravity_std": _delta(g_grad, cov, quant),
         "v0": v / D,
-        "v0_std": _delta(e("velocity") / D - (v / D) * W[ref] / D, cov),
+        "v0_std": _delta(e("velocity") / D - (v / D) * W[ref] / D, cov, quant),
         "offset": o / D,
-        "offset_std": _delta(e("offset") / D - (o / D) * W[ref] / D, cov),
+        "offset_std": _delta(e("offset") / D - (o / D) * W[ref] / D, cov, quant),
     }
 
 
@@ -487,6 +554,7 @@ def fit_impulse_response(
     hold: Literal["zoh", "linear"] = "zoh",
     tau_bounds: tuple[float, float] = (1e-3, 2.0),
     max_relative_std: float = 0.5,
+    quantization: float | Literal["auto"] | None = "auto",
 ) -> ImpulseEstimate:
     """Identify actuator, distance and gravity in embodied units (eq. (jumpingproblem)).
 
@@ -532,6 +600,11 @@ def fit_impulse_response(
         Search interval for ``tau`` (first-order model).
     max_relative_std : float
         Threshold of the excitation check.
+    quantization : float, "auto" or None
+        Quantum of ``phi`` (e.g. ``1/f`` for whole-pixel rows). Structured quantisation
+        error is correlated with the regressors and invisible in the residuals; its
+        variance for a random quantisation phase is added to ``.std``. ``"auto"`` detects
+        a lattice in the values of ``phi``; ``None`` ignores quantisation.
 
     Returns
     -------
@@ -652,11 +725,20 @@ def fit_impulse_response(
         W[np.arange(n_in), n_poly + np.arange(n_in)] = 1.0
         tau_idx = n_out * p
         derived = []
+        quants = [_quantiser(quantization, yy[k], sol.fitted[k, loss], sol.influence[k, :, :p])
+                  for k in range(n_out)]
         for k in range(n_out):
             blk = slice(k * p, (k + 1) * p)
-            derived.append(_derived(sol.theta[k], sol.cov[blk, blk], names, W, u_bar, ref))
+            derived.append(
+                _derived(sol.theta[k], sol.cov[blk, blk], names, W, u_bar, ref, quants[k])
+            )
         tau: float | None = sol.tau
-        tau_std: float | None = float(np.sqrt(max(sol.cov[tau_idx, tau_idx], 0.0)))
+        tau_var = max(float(sol.cov[tau_idx, tau_idx]), 0.0)
+        q0 = quants[0]
+        if q0 is not None:
+            k_tau = sol.influence[0, :, p]
+            tau_var += q0.q**2 * max(0.0, float(k_tau @ q0.R @ k_tau))
+        tau_std: float | None = float(np.sqrt(tau_var))
         used_basis: ExponentialBasis | FIRBasis = ExponentialBasis([sol.tau])
         raw_coef = sol.theta[:, n_poly : n_poly + n_in][:, :, None]
         fitted = sol.fitted
@@ -676,8 +758,11 @@ def fit_impulse_response(
         W = np.zeros((n_in, p))
         for j in range(n_in):
             W[j, n_poly + j * basis.n : n_poly + (j + 1) * basis.n] = basis.dc_gains()
-        derived = [_derived(bsol.theta[k], bsol.cov[k], names, W, u_bar, ref)
-                   for k in range(n_out)]
+        derived = [
+            _derived(bsol.theta[k], bsol.cov[k], names, W, u_bar, ref,
+                     _quantiser(quantization, yy[k], bsol.fitted[k, loss], bsol.influence[k]))
+            for k in range(n_out)
+        ]
         tau, tau_std = None, None
         used_basis = basis
         raw_coef = bsol.theta[:, n_poly:].reshape(n_out, n_in, basis.n)

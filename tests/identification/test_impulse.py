@@ -17,8 +17,11 @@ import pytest
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from evrctl.identification.impulse import fit_impulse_response
-from evrctl.models import LaggedActuator
+from evrctl.exceptions import ArgumentError, EstimationError, ExcitationError
+from evrctl.identification._impulse_solvers import basis_design
+from evrctl.identification.impulse import default_jump_basis, fit_impulse_response
+from evrctl.identification.signals import basis_filtered_double_integral
+from evrctl.models import ConvolutionModel, ExponentialBasis, FIRBasis, LaggedActuator
 
 FloatArray = NDArray[np.float64]
 STROKE = 0.5
@@ -156,3 +159,306 @@ def test_first_order_defaults_averaged_over_offsets(relative: bool) -> None:
     assert abs(mean[1]) < 5e-4  # gravity within 0.05 %
     assert abs(mean[2]) < 0.03  # tau within 3 %
     assert np.abs(err[:, 0]).max() < 0.06
+
+
+SWEEP_FAST = [
+    {"distance": 4.0},
+    {"tau": 0.05},
+    {"gain": 0.5},
+]
+SWEEP_FULL = (
+    [{"distance": d} for d in (1.0, 1.5, 2.0, 2.5, 3.5, 4.0)]
+    + [{"tau": t} for t in (0.05, 0.075, 0.15, 0.2)]
+    + [{"gain": g} for g in (0.5, 0.75, 1.5, 2.0)]
+    + [{"gravity": g * 9.81} for g in (0.5, 0.75, 1.5, 2.0)]
+    + [{"res": r} for r in (300, 600)]
+)
+
+
+def _sweep_cell(cell: dict[str, float]) -> None:
+    pr = {"distance": 3.0, "tau": 0.1, "gain": 1.0, "gravity": 9.81, "res": 200}
+    pr.update(cell)
+    t_f, x_f, t_u, u, b = _loop(pr["tau"], pr["gain"], pr["gravity"])
+    d_true, g_true = pr["distance"] / b, pr["gravity"] / b
+    err, z = [], []
+    for off in OFFSETS:
+        phi = camera(x_f, distance=pr["distance"], res=int(pr["res"]), offset=float(off))
+        est = fit_impulse_response(t_f, phi, u, t_u, model="first_order")
+        err.append(est.distance / d_true - 1)
+        z.append([(est.distance - d_true) / est.std.distance,
+                  (est.gravity - g_true) / est.std.gravity])
+    e = np.array(err)
+    assert abs(e.mean()) < 0.06, cell  # the paper's sweep criterion (mean over offsets)
+    assert abs(e.mean()) < 0.01, cell  # what the estimator actually reaches
+    # every single-offset error is covered by the reported uncertainty
+    assert (np.abs(np.array(z)) <= 3.0).mean() >= 0.95, cell
+
+
+def _cell_id(c: dict[str, float]) -> str:
+    return "-".join(f"{k}{v}" for k, v in c.items())
+
+
+@pytest.mark.parametrize("cell", SWEEP_FAST, ids=_cell_id)
+def test_first_order_sweep_representative(cell: dict[str, float]) -> None:
+    _sweep_cell(cell)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cell", SWEEP_FULL, ids=_cell_id)
+def test_first_order_sweep_full(cell: dict[str, float]) -> None:
+    _sweep_cell(cell)
+
+
+def test_std_coverage_quantisation_and_noise() -> None:
+    t_f, x_f, t_u, u, b = _loop()
+    z = []
+    for seed in range(2):
+        for i, off in enumerate(OFFSETS):
+            phi = camera(x_f, offset=float(off), noise_px=0.3, seed=1000 * seed + i)
+            est = fit_impulse_response(t_f, phi, u, t_u)
+            assert est.tau is not None and est.std.tau is not None
+            z.append([(est.distance - 3.0 / b) / est.std.distance,
+                      (est.gravity - 9.81 / b) / est.std.gravity,
+                      (est.tau - 0.1) / est.std.tau])
+    cover = (np.abs(np.array(z)) <= 3.0).mean(axis=0)
+    assert np.all(cover >= 0.95), cover
+    # and the std is not absurdly conservative: rms z-score of the distance near 1
+    rms = float(np.sqrt(np.mean(np.array(z)[:, 0] ** 2)))
+    assert 0.3 < rms < 1.5
+
+
+def test_std_pure_quantisation_is_accounted_for() -> None:
+    """Quantisation error is structured (invisible in the residuals); .std includes it."""
+    t_f, x_f, t_u, u, b = _loop()
+    z, z_naive = [], []
+    for off in OFFSETS:
+        phi = camera(x_f, offset=float(off))
+        est = fit_impulse_response(t_f, phi, u, t_u)
+        naive = fit_impulse_response(t_f, phi, u, t_u, quantization=None)
+        z.append((est.distance - 3.0 / b) / est.std.distance)
+        z_naive.append((naive.distance - 3.0 / b) / naive.std.distance)
+        assert naive.distance == est.distance
+    assert (np.abs(z) <= 3.0).mean() >= 0.95
+    assert (np.abs(z_naive) <= 3.0).mean() < 0.8  # the residual-only std is not honest here
+
+
+def test_first_order_speed() -> None:
+    import time
+
+    t_f, x_f, t_u, u, b = closed_loop(duration=14.0)
+    phi = camera(x_f, offset=0.2)
+    fit_impulse_response(t_f, phi, u, t_u)
+    t = time.perf_counter()
+    est = fit_impulse_response(t_f, phi, u, t_u)
+    elapsed = time.perf_counter() - t
+    assert elapsed < 0.5  # typically ~0.03 s (14 s at 1 kHz, 60 fps)
+    assert est.distance == pytest.approx(3.0 / b, rel=0.06)
+
+
+# -------------------------------------------------------------------------- regressors
+
+
+@pytest.mark.parametrize(
+    "basis",
+    [ExponentialBasis([0.02, 0.1, 0.4]), ExponentialBasis([0.02, 0.3], horizon=1.5)],
+    ids=["untruncated", "truncated"],
+)
+@pytest.mark.parametrize("hold", ["zoh", "linear"])
+def test_cached_regressors_equal_signals(basis: ExponentialBasis, hold: str) -> None:
+    rng = np.random.default_rng(3)
+    t_u = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 3000))
+    u = rng.normal(size=(2, t_u.size))
+    t = np.sort(rng.uniform(t_u[0] + 0.1, t_u[-1] + 0.2, 90))
+    A, _, n_poly = basis_design(
+        t, t_u, u, basis, t0=float(t[0]), offset=True, velocity=True, gravity=True,
+        hold=hold,  # type: ignore[arg-type]
+    )
+    ref = basis_filtered_double_integral(t_u, u, basis, t, t0=float(t[0]), hold=hold,  # type: ignore[arg-type]
+                                         history=True)
+    got = A[:, n_poly:].T.reshape(ref.shape)
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * float(np.abs(ref).max()))
+
+
+# ------------------------------------------------------------------------------- basis
+
+
+@pytest.mark.parametrize("solver", ["proxqp", "cvxopt"])
+def test_qp_equals_bvls(solver: str) -> None:
+    from scipy.optimize import lsq_linear
+
+    t_f, x_f, t_u, u, _b = _loop()
+    phi = camera(x_f, offset=0.1)
+    est = fit_impulse_response(t_f, phi, u, t_u, model="basis", check=False, solver=solver)
+    assert est.solver == solver and est.status in ("optimal", "polished")
+    A, _, n_poly = basis_design(
+        est.time, t_u, u[None, :] - est.u_offset[:, None], est.basis, t0=est.t0,
+        offset=True, velocity=True, gravity=True, hold="zoh",
+    )
+    L = est.loss_mask
+    lb = np.r_[np.full(n_poly, -np.inf), np.zeros(A.shape[1] - n_poly)]
+    sc = np.linalg.norm(A[L], axis=0)
+    ref = lsq_linear(A[L] / sc, phi[L], bounds=(lb, np.inf), method="bvls", tol=1e-15,
+                     max_iter=20000)
+    cost_ref = 2 * ref.cost
+    r = est.residuals[0][L]
+    cost = float(r @ r)
+    assert cost == pytest.approx(cost_ref, rel=1e-6)
+    assert np.all(est.coefficients >= 0)
+
+
+def _multisine(t: FloatArray) -> FloatArray:
+    from evrctl.identification.excitation import excitation_signal
+
+    return excitation_signal("multisine", t, amplitude=STROKE / 8, frequencies=[0.3, 1.0])
+
+
+@lru_cache(maxsize=2)
+def _multisine_loop() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+    return closed_loop(setpoint=_multisine)
+
+
+def test_basis_exact_data_multisine() -> None:
+    t_f, x_f, t_u, u, b = _multisine_loop()
+    est = fit_impulse_response(t_f, x_f / 3.0, u, t_u, model="basis")
+    assert est.distance == pytest.approx(3.0 / b, rel=2e-3)
+    assert est.gravity == pytest.approx(9.81 / b, rel=1e-5)
+    assert isinstance(est.to_model(), ConvolutionModel)
+    assert est.impulse_response.dc_gain() == pytest.approx(1.0, rel=1e-9)
+
+
+def test_basis_sine_ill_conditioning() -> None:
+    """The paper's 1 Hz sine pins G at 1 Hz only: the basis DC gain is undetermined."""
+    t_f, x_f, t_u, u, b = _loop()
+    exact = fit_impulse_response(t_f, x_f / 3.0, u, t_u, model="basis", check=False)
+    assert abs(exact.distance / (3.0 / b) - 1) > 0.05  # even without noise
+    phi = camera(x_f, offset=0.3)
+    with pytest.raises(ExcitationError, match="relative std"):
+        fit_impulse_response(t_f, phi, u, t_u, model="basis")
+    weak = fit_impulse_response(t_f, phi, u, t_u, model="basis", check=False)
+    assert weak.std.distance / weak.distance > 1.0
+    reg = fit_impulse_response(t_f, phi, u, t_u, model="basis", regularization="tc")
+    assert reg.std.distance / reg.distance < 0.2
+    assert reg.hyperparameters["gamma"] > 0
+
+
+# ------------------------------------------------------------------------------ errors
+
+
+def test_wrong_sign_raises_with_hint() -> None:
+    t_f, x_f, t_u, u, _b = _loop()
+    phi = camera(x_f, offset=0.2)
+    with pytest.raises(EstimationError, match="flip the sign"):
+        fit_impulse_response(t_f, -phi, u, t_u)
+    with pytest.raises(EstimationError, match="flip the sign"):
+        fit_impulse_response(t_f, -phi, u, t_u, model="basis", check=False)
+
+
+def test_short_record_raises() -> None:
+    t_f, x_f, t_u, u, _b = _loop()
+    keep = t_f < 3.5
+    with pytest.raises(ArgumentError, match="horizon"):
+        fit_impulse_response(t_f[keep], x_f[keep], u[t_u < 3.5], t_u[t_u < 3.5],
+                             model="basis")
+
+
+def test_constant_command_raises() -> None:
+    t = np.arange(0.0, 5.0, 1e-3)
+    x = LaggedActuator(0.2, 0.1, 9.81).simulate(t, np.full(t.size, 49.05),
+                                                [0.0, 0.0, 49.05]).outputs[0]
+    with pytest.raises(ExcitationError, match="constant"):
+        fit_impulse_response(t[::17], x[::17] / 3, np.full(t.size, 49.05), t)
+
+
+def test_solver_failures() -> None:
+    t_f, x_f, t_u, u, _b = _loop()
+    with pytest.raises(EstimationError, match="not available") as info:
+        fit_impulse_response(t_f, x_f / 3, u, t_u, model="basis", solver="nonexistent")
+    assert info.value.solver == "nonexistent"
+
+    import qpsolvers
+
+    def broken(*args: object, **kwargs: object) -> qpsolvers.Solution:
+        sol = qpsolvers.Solution(args[0])  # type: ignore[arg-type]
+        sol.found = False
+        return sol
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(qpsolvers, "solve_problem", broken)
+    try:
+        with pytest.raises(EstimationError, match="no solution") as info2:
+            fit_impulse_response(t_f, x_f / 3, u, t_u, model="basis")
+        assert info2.value.status == "not_found"
+    finally:
+        mp.undo()
+
+
+def test_bad_arguments() -> None:
+    t_f, x_f, t_u, u, _b = _loop()
+    with pytest.raises(ArgumentError):
+        fit_impulse_response(t_f, x_f, u, t_u, model="second_order")  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError):
+        fit_impulse_response(t_f, x_f, u, t_u, reference_input=1)
+    with pytest.raises(ArgumentError):
+        fit_impulse_response(t_f, x_f, u, t_u, skip=-1.0)
+    with pytest.raises(ArgumentError):
+        fit_impulse_response(t_f, x_f, u, t_u, model="basis", initial_state=True)
+
+
+# -------------------------------------------------------------------------------- MIMO
+
+
+def test_multi_input_multi_output_first_order() -> None:
+    rng = np.random.default_rng(5)
+    t_u = np.arange(0.0, 10.0, 1e-3)
+    u1 = 40.0 + 10 * np.sin(2 * np.pi * 0.7 * t_u)
+    u2 = 20.0 * np.sin(2 * np.pi * 1.3 * t_u + 1.0) + rng.normal(0, 1, t_u.size)
+    total = u1 + 0.5 * u2
+    x = LaggedActuator(0.25, 0.08, 9.81).simulate(t_u, total, [0.0, 0.0, 40.0]).outputs[0]
+    t, idx = t_u[::17], slice(None, None, 17)
+    phi = np.vstack([x[idx] / 2.0 + 1.0, x[idx] / 5.0])
+    est = fit_impulse_response(t, phi, np.vstack([u1, u2]), t_u)
+    np.testing.assert_allclose(est.distances, [2.0 / 0.25, 5.0 / 0.25], rtol=1e-6)
+    np.testing.assert_allclose(est.gravities, [9.81 / 0.25] * 2, rtol=1e-6)
+    np.testing.assert_allclose(est.coefficients[:, :, 0], [[1.0, 0.5], [1.0, 0.5]], rtol=1e-6)
+    assert est.tau == pytest.approx(0.08, rel=1e-6)
+    model = est.to_model()
+    assert isinstance(model, ConvolutionModel) and model.n_in == 2 and model.n_out == 2
+    # in the unit of input 1
+    est2 = fit_impulse_response(t, phi, np.vstack([u1, u2]), t_u, reference_input=1)
+    assert est2.distance == pytest.approx(2.0 / 0.125, rel=1e-6)
+
+
+def test_fir_basis_runs_and_recovers_gain() -> None:
+    t_u = np.arange(0.0, 8.0, 1e-2)
+    rng = np.random.default_rng(2)
+    u = 10.0 + rng.normal(0, 3, t_u.size)
+    basis = FIRBasis(5, 1e-2)
+    true = ConvolutionModel(basis, [0.1, 0.3, 0.2, 0.05, 0.0], gravity=6.5)
+    x = true.simulate(t_u, u).outputs[0]
+    est = fit_impulse_response(t_u[::2], x[::2] / 4.0, u, t_u, model="basis", basis=basis,
+                               skip=0.2)
+    assert est.distance == pytest.approx(4.0 / 0.65, rel=1e-3)
+    assert est.gravity == pytest.approx(6.5 / 0.65, rel=1e-3)
+
+
+# ----------------------------------------------------------------------------- results
+
+
+def test_result_object() -> None:
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    t_f, x_f, t_u, u, _b = _loop()
+    est = fit_impulse_response(t_f, camera(x_f, offset=0.2), u, t_u)
+    text = est.summary()
+    assert "distance" in text and "tau" in text
+    d = est.to_dict()
+    json.dumps(d)
+    assert d["distance"] == est.distance and d["std"]["distance"] == est.std.distance
+    fig = est.plot()
+    assert len(fig.axes) == 3
+    with pytest.raises(AttributeError):
+        est.distance = 1.0  # type: ignore[misc]
+    assert default_jump_basis().n == 50
