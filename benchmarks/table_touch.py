@@ -13,6 +13,7 @@ Run::
 
     python benchmarks/table_touch.py                  # image render, 5 trials per cell
     python benchmarks/table_touch.py --render projected --trials 2
+    python benchmarks/table_touch.py --estimator paper     # the paper's pipeline, same runs
 
 Prints mean absolute errors (%) next to the paper's values and the acceptance limit
 (half the paper's value).
@@ -44,18 +45,18 @@ PAPER_T2_OPEN = {0.5: [8.22, 2.21, 3.16], 1.0: [7.03, 2.91, 2.20], 2.0: [16.99, 
 PAPER_T2_BODY = {0.5: [19.88, 4.74, 4.14], 1.0: [21.39, 8.98, 5.69], 2.0: [12.57, 20.66, 10.07]}
 
 
-def touch_trial(job: tuple[float, float, float, int, Any]) -> dict[str, Any]:
+def touch_trial(job: tuple[float, float, float, int, Any, Any]) -> dict[str, Any]:
     """Left and right touches of one trial; errors in percent."""
     from evrctl.hardware.rover import Rover
     from evrctl.tasks.touch import touch
 
-    b, dist, width, seed, render = job
+    b, dist, width, seed, render, estimator = job
     tw, ext, truth_ext, status, speeds = [], [], [], [], []
     for i, side in enumerate(("left", "right")):
         s = 1000 * seed + 17 * i + int(100 * dist) + int(1000 * width)
         rover = Rover(b=b, distance=dist, target_width=width, approach=side, render=render,
                       seed=s)
-        res = touch(rover, seed=s)
+        res = touch(rover, seed=s, estimator=estimator)
         status.append(res.status)
         tw.append(res.target_width)
         ext.append(res.body_extent)
@@ -100,11 +101,14 @@ def main() -> None:
     ap.add_argument("--render", choices=("image", "projected"), default="image")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--estimator", choices=("batch", "paper"), default="batch",
+                    help="paper: the paper's pipeline (3 s window, u as acceleration) as a "
+                         "baseline")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    t1_jobs = [(b, d, 0.15, k, args.render) for b in BS for d in DIST if d >= MIN_DIST[b]
+    t1_jobs = [(b, d, 0.15, k, args.render, args.estimator) for b in BS for d in DIST if d >= MIN_DIST[b]
                for k in range(args.trials)]
-    t2_jobs = [(b, 1.5, w, k, args.render) for b in BS for w in WIDTHS if w != 0.15
+    t2_jobs = [(b, 1.5, w, k, args.render, args.estimator) for b in BS for w in WIDTHS if w != 0.15
                for k in range(args.trials)]
     o_jobs = [(b, ow, k, args.render) for b in BS for ow in OPENINGS for k in range(args.trials)]
     with mp.get_context("fork").Pool(args.processes) as pool:
@@ -121,7 +125,7 @@ def main() -> None:
 
     n_fail = sum(1 for r in r1 for s in r["status"] if s != "ok")
     worst_ratio = 0.0
-    print(f"render={args.render}, {args.trials} trials per cell, wall {wall:.0f} s, "
+    print(f"estimator={args.estimator}, render={args.render}, {args.trials} trials per cell, wall {wall:.0f} s, "
           f"{len(r1) * 2} touches ({n_fail} not ok), {len(r2)} clearing runs")
     print("\nTable 1: mean abs error (%) ours | paper | limit (paper/2)")
     t1: list[tuple[str, str, dict[float, list[float | None]]]] = [
