@@ -106,9 +106,10 @@ def main() -> None:
                          "baseline")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    t1_jobs = [(b, d, 0.15, k, args.render, args.estimator) for b in BS for d in DIST if d >= MIN_DIST[b]
-               for k in range(args.trials)]
-    t2_jobs = [(b, 1.5, w, k, args.render, args.estimator) for b in BS for w in WIDTHS if w != 0.15
+    est = args.estimator
+    t1_jobs = [(b, d, 0.15, k, args.render, est) for b in BS for d in DIST
+               if d >= MIN_DIST[b] for k in range(args.trials)]
+    t2_jobs = [(b, 1.5, w, k, args.render, est) for b in BS for w in WIDTHS if w != 0.15
                for k in range(args.trials)]
     o_jobs = [(b, ow, k, args.render) for b in BS for ow in OPENINGS for k in range(args.trials)]
     with mp.get_context("fork").Pool(args.processes) as pool:
@@ -125,7 +126,8 @@ def main() -> None:
 
     n_fail = sum(1 for r in r1 for s in r["status"] if s != "ok")
     worst_ratio = 0.0
-    print(f"estimator={args.estimator}, render={args.render}, {args.trials} trials per cell, wall {wall:.0f} s, "
+    print(f"estimator={est}, render={args.render}, {args.trials} trials per cell, "
+          f"wall {wall:.0f} s, "
           f"{len(r1) * 2} touches ({n_fail} not ok), {len(r2)} clearing runs")
     print("\nTable 1: mean abs error (%) ours | paper | limit (paper/2)")
     t1: list[tuple[str, str, dict[float, list[float | None]]]] = [
