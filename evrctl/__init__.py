@@ -67,7 +67,7 @@ from evrctl.synthesis import (
     plan_jump,
     safe_contact_speed,
 )
-from evrctl.tasks import ClearResult, TouchResult, measure_body
+from evrctl.tasks import ClearResult, JumpResult, TouchResult, evaluate_jump, measure_body
 
 __version__ = "0.1.0"
 
@@ -93,6 +93,7 @@ __all__ = [
     "ImpulseStd",
     "InfeasibleJump",
     "JumpPlan",
+    "JumpResult",
     "LaggedActuator",
     "LaunchVelocity",
     "MujocoJumper",
@@ -114,6 +115,7 @@ __all__ = [
     "closed_loop_poles",
     "embodied_kalman_filter",
     "embodied_state_feedback",
+    "evaluate_jump",
     "exceptions",
     "excitation",
     "excitation_signal",

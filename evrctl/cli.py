@@ -21,6 +21,8 @@ __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 #: ``(name, module, one-line help)`` of every subcommand.
 SUBCOMMANDS: list[tuple[str, str, str]] = []
+SUBCOMMANDS.append(("jump", "evrctl.tasks.jump",
+                    "Jump a gap of unknown width (MuJoCo jumper)"))
 SUBCOMMANDS.append(("touch", "evrctl.tasks.touch",
                     "touch a target: measure it and the body in embodied units"))
 SUBCOMMANDS.append(("clear", "evrctl.tasks.clear",
