@@ -373,6 +373,8 @@ class Driver:
         obs = self.plant.step(np.asarray(cmd, dtype=np.float64))
         for i in range(2):
             self.speed[i] = self.speed[i] * (1.0 - self.leak * self.dt) + self.dt * u[i]
+        if self.last is None:  # continuing without reset: the blind clock starts now
+            self.rec.last_good_time = float(obs.t)
         self.rec.control(obs, u, phase)
         good = self.rec.frame(obs, phase)
         self.last = obs
