@@ -64,11 +64,17 @@ import evrctl as ev
 
 intersphinx_mapping: dict[str, tuple[str, str | None]] = {}
 
+# Examples not (yet) written for sphinx-gallery: they need an rst title in their first
+# docstring, must not read ``__doc__`` (sphinx-gallery executes them with ``__doc__ = ""``)
+# and need a fast mode (``EVRCTL_FAST=1`` or ``--fast``). Remove a name once it is ready.
+NOT_GALLERY_READY = ("touch_demo.py",)
+
 sphinx_gallery_conf = {
     "examples_dirs": str(HERE.parent / "examples"),
     "gallery_dirs": "auto_examples",
     "filename_pattern": r".*\.py$",  # every example is executed (in its fast mode)
-    "ignore_pattern": r"(__init__|_[a-z_]*)\.py$",
+    "ignore_pattern": r"^(_.*|__init__\.py|" + "|".join(
+        n.replace(".", r"\.") for n in NOT_GALLERY_READY) + ")$",
     "download_all_examples": False,
     "remove_config_comments": True,
     "abort_on_example_error": True,
