@@ -422,8 +422,6 @@ def _reference_time(reference: Reference, t: FloatArray) -> float:
 
 def _solve_ls(A: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, float]:
     """Column-scaled QR least squares: ``theta``, ``(A^T A)^{-1}``, RSS."""
-    from scipy.linalg import solve_triangular
-
     norms = np.sqrt(np.einsum("ij,ij->j", A, A))
     if np.any(norms == 0):
         raise ExcitationError(
@@ -442,8 +440,10 @@ def _solve_ls(A: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, flo
             figure=float(d.min() / d.max()) ** 2,
             threshold=DEFAULT_THRESHOLD,
         )
-    ths = solve_triangular(R, Q.T @ y)
-    Rinv = solve_triangular(R, np.eye(R.shape[0]))
+    # R is tiny (p x p, p = 2 n_axes + 1): a dense solve is cheaper than the LAPACK
+    # triangular-solve wrapper
+    Rinv = np.linalg.inv(R)
+    ths = Rinv @ (Q.T @ y)
     inv = (Rinv @ Rinv.T) / np.outer(norms, norms)
     theta = ths / norms
     r = y - A @ theta
@@ -877,46 +877,70 @@ def _frame_increments(
 _PAIRS = [(i, j) for i in range(4) for j in range(i, 4)]
 
 
-def _sym(v: FloatArray) -> FloatArray:
-    """(10, n) unique entries -> (n, 4, 4) symmetric matrices."""
-    n = v.shape[1]
-    S = np.empty((n, 4, 4))
-    for q, (i, j) in enumerate(_PAIRS):
-        S[:, i, j] = v[q]
-        S[:, j, i] = v[q]
-    return S
+def _shift_moments(
+    S: FloatArray, dt: FloatArray, c1: FloatArray, kappa: FloatArray, dy: FloatArray
+) -> FloatArray:
+    """Moments of ``g' = [1, t - dt, I - c1 t + kappa, y - dy]`` from those of ``g``.
+
+    ``S`` holds the 10 unique sums ``[n, t, I, y, tt, tI, ty, II, Iy, yy]`` (rows); the
+    affine change of origin is applied exactly, entry by entry (the congruence
+    ``L S L^T`` written out).
+    """
+    n, St, SI, Sy, Stt, StI, Sty, SII, SIy, Syy = S
+    out = np.empty_like(S)
+    out[0] = n
+    out[1] = St - dt * n
+    out[2] = SI - c1 * St + kappa * n
+    out[3] = Sy - dy * n
+    out[4] = Stt - 2 * dt * St + dt * dt * n
+    out[5] = StI - c1 * Stt + kappa * St - dt * SI + dt * c1 * St - dt * kappa * n
+    out[6] = Sty - dy * St - dt * Sy + dt * dy * n
+    out[7] = (
+        SII
+        + c1 * c1 * Stt
+        + kappa * kappa * n
+        - 2 * c1 * StI
+        + 2 * kappa * SI
+        - 2 * c1 * kappa * St
+    )
+    out[8] = SIy - c1 * Sty + kappa * Sy - dy * SI + dy * c1 * St - dy * kappa * n
+    out[9] = Syy - 2 * dy * Sy + dy * dy * n
+    return out
 
 
-def _chol3_solve(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _chol3_solve(
+    a00: FloatArray,
+    a01: FloatArray,
+    a02: FloatArray,
+    a11: FloatArray,
+    a12: FloatArray,
+    a22: FloatArray,
+    b0: FloatArray,
+    b1: FloatArray,
+    b2: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Batched closed-form Cholesky solve of SPD 3x3 systems after unit-diagonal scaling.
 
-    Returns ``x`` (n, 3) and ``diag(A^{-1})`` (n, 3); singular or indefinite systems give
-    NaN instead of raising.
+    Returns ``x0, x1, x2`` and ``(A^{-1})_{22}`` (the element needed for the slope's
+    variance); singular or indefinite systems give NaN instead of raising.
     """
     with np.errstate(invalid="ignore", divide="ignore"):
-        d = np.sqrt(np.einsum("nii->ni", A))
-        d = np.where(d > 0, d, np.nan)
-        An = A / (d[:, :, None] * d[:, None, :])
-        bn = b / d
-        l10 = An[:, 1, 0]
-        l20 = An[:, 2, 0]
+        d0 = np.sqrt(np.where(a00 > 0, a00, np.nan))
+        d1 = np.sqrt(np.where(a11 > 0, a11, np.nan))
+        d2 = np.sqrt(np.where(a22 > 0, a22, np.nan))
+        l10 = a01 / (d0 * d1)
+        l20 = a02 / (d0 * d2)
         l11 = np.sqrt(1.0 - l10 * l10)
-        l21 = (An[:, 2, 1] - l20 * l10) / l11
+        l21 = (a12 / (d1 * d2) - l20 * l10) / l11
         l22 = np.sqrt(1.0 - l20 * l20 - l21 * l21)
-        z0 = bn[:, 0]
-        z1 = (bn[:, 1] - l10 * z0) / l11
-        z2 = (bn[:, 2] - l20 * z0 - l21 * z1) / l22
+        z0 = b0 / d0
+        z1 = (b1 / d1 - l10 * z0) / l11
+        z2 = (b2 / d2 - l20 * z0 - l21 * z1) / l22
         x2 = z2 / l22
         x1 = (z1 - l21 * x2) / l11
         x0 = z0 - l10 * x1 - l20 * x2
-        m11 = 1.0 / l11
-        m22 = 1.0 / l22
-        m10 = -l10 * m11
-        m21 = -l21 * m11 * m22
-        m20 = -(l20 + l21 * m10) * m22
-        inv_d = np.stack([1.0 + m10 * m10 + m20 * m20, m11 * m11 + m21 * m21, m22 * m22], axis=1)
-        x = np.stack([x0, x1, x2], axis=1) / d
-        return x, inv_d / (d * d)
+        inv22 = 1.0 / (l22 * l22 * d2 * d2)
+        return x0 / d0, x1 / d1, x2 / d2, inv22
 
 
 def _min_eig_unit3(G: FloatArray) -> FloatArray:
@@ -944,7 +968,7 @@ def sliding_fit(
     hold: Hold = "zoh",
     threshold: float = DEFAULT_THRESHOLD,
     max_dropped: int | float | None = None,
-    chunk: int = 1 << 16,
+    chunk: int = 1 << 18,
 ) -> SlidingFit:
     """Estimate over the trailing window at every frame, vectorised.
 
@@ -1077,23 +1101,12 @@ def sliding_fit(
         s = s_idx[e]
         k = bid[e]
         b0 = first[k]
-        cur = C[:, e] - np.where(s > b0, C[:, np.maximum(s - 1, 0)], 0.0)
-        S = _sym(cur)
-        spans = s < b0
-        if spans.any():
-            ee = e[spans]
+        S = C[:, e] - np.where(s > b0, C[:, np.maximum(s - 1, 0)], 0.0)
+        spans = np.flatnonzero(s < b0)
+        if spans.size:
             kk = k[spans]
-            P = _sym(C[:, first[kk] - 1] - C[:, s[spans] - 1])
-            L = np.zeros((ee.size, 4, 4))
-            L[:, 0, 0] = 1.0
-            L[:, 1, 0] = -dT[kk]
-            L[:, 1, 1] = 1.0
-            L[:, 2, 0] = c1[kk] * dT[kk] - c2[kk]
-            L[:, 2, 1] = -c1[kk]
-            L[:, 2, 2] = 1.0
-            L[:, 3, 0] = -dY[kk]
-            L[:, 3, 3] = 1.0
-            S[spans] += np.einsum("nij,njk,nlk->nil", L, P, L)
+            P = C[:, first[kk] - 1] - C[:, s[spans] - 1]
+            S[:, spans] += _shift_moments(P, dT[kk], c1[kk], c1[kk] * dT[kk] - c2[kk], dY[kk])
         nw = n_w[e]
         # excitation at the middle frame of the window, in block-k coordinates
         mfr = s + (nw - 1) // 2
@@ -1106,35 +1119,32 @@ def sliding_fit(
             tprev = tl[mfr[inprev]]
             i2m[inprev] = i2m[inprev] - c2[kk] - c1[kk] * (tprev - dT[kk])
             i1m[inprev] = i1m[inprev] - c1[kk]
-        Tm = np.zeros((e.size, 3, 3))
-        Tm[:, 0, 0] = 1.0
-        Tm[:, 1, 0] = -tm
-        Tm[:, 1, 1] = 1.0
-        Tm[:, 2, 0] = i1m * tm - i2m
-        Tm[:, 2, 1] = -i1m
-        Tm[:, 2, 2] = 1.0
-        A3 = S[:, :3, :3]
-        G = np.einsum("nij,njk,nlk->nil", Tm, A3, Tm)
-        dg = np.sqrt(np.maximum(np.einsum("nii->ni", G), 0.0))
+        G = _shift_moments(S, tm, i1m, i1m * tm - i2m, np.zeros_like(tm))
         with np.errstate(invalid="ignore", divide="ignore"):
-            Gn = G / (dg[:, :, None] * dg[:, None, :])
+            q0, q1, q2 = np.sqrt(G[0]), np.sqrt(np.maximum(G[4], 0)), np.sqrt(np.maximum(G[7], 0))
+            Gn = np.empty((e.size, 3, 3))
+            Gn[:, 0, 1] = G[1] / (q0 * q1)
+            Gn[:, 0, 2] = G[2] / (q0 * q2)
+            Gn[:, 1, 2] = G[5] / (q1 * q2)
         moving = (nzcum[e] - nzcum[s]) > 0
-        lam = np.where(moving & (dg[:, 2] > 0), _min_eig_unit3(Gn), 0.0)
+        lam = np.where(moving & (q2 > 0) & (q1 > 0), _min_eig_unit3(Gn), 0.0)
+        lam = np.maximum(np.nan_to_num(lam, nan=0.0), 0.0)
         res["ex"][e] = lam
         ok = (nw >= need) & (lam >= thr) & moving
         # solve
         tle = tl[e]
         i1e = i1[e]
         i2e = i2[e]
-        if method == "unbiased":
-            th, inv = _chol3_solve(A3, S[:, :3, 3])
-            rss = S[:, 3, 3] - np.einsum("ni,ni->n", th, S[:, :3, 3])
-            beta = th[:, 2]
-            xd = th[:, 0] + th[:, 1] * tle + beta * i2e + Y0[k]
-            vd = th[:, 1] + beta * i1e
-            with np.errstate(invalid="ignore", divide="ignore"):
-                s2 = np.maximum(rss, 0.0) / np.where(nw > 3, nw - 3, np.nan)
-                sb = np.sqrt(s2 * inv[:, 2])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dof = np.where(nw > 3, nw - 3, np.nan)
+            if method == "unbiased":
+                c0_, c1_, beta, inv22 = _chol3_solve(
+                    S[0], S[1], S[2], S[4], S[5], S[7], S[3], S[6], S[8]
+                )
+                rss = S[9] - (c0_ * S[3] + c1_ * S[6] + beta * S[8])
+                xd = c0_ + c1_ * tle + beta * i2e + Y0[k]
+                vd = c1_ + beta * i1e
+                sb = np.sqrt(np.maximum(rss, 0.0) / dof * inv22)
                 res["b"][e] = beta
                 res["db"][e] = 1.0 / beta
                 res["xd"][e] = xd
@@ -1143,24 +1153,21 @@ def sliding_fit(
                 res["vb"][e] = vd / beta
                 res["sb"][e] = sb
                 res["sdb"][e] = sb / beta**2
-        else:
-            idx = [3, 0, 1]
-            Ab = S[:, idx][:, :, idx]
-            rhs = S[:, idx, 2]
-            th, inv = _chol3_solve(Ab, rhs)
-            rss = S[:, 2, 2] - np.einsum("ni,ni->n", th, rhs)
-            delta = th[:, 0]
-            q1 = i1e - th[:, 2]
-            q0 = delta * Y0[k] + q1 * tle + i2e - i1e * tle - th[:, 1]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                s2 = np.maximum(rss, 0.0) / np.where(nw > 3, nw - 3, np.nan)
-                sdl = np.sqrt(s2 * inv[:, 0])
+            else:
+                # regress I2 on [1, t, phi]
+                k0, k1, delta, inv22 = _chol3_solve(
+                    S[0], S[1], S[3], S[4], S[6], S[9], S[2], S[5], S[8]
+                )
+                rss = S[7] - (k0 * S[2] + k1 * S[5] + delta * S[8])
+                q1v = i1e - k1
+                q0v = delta * Y0[k] + q1v * tle + i2e - i1e * tle - k0
+                sdl = np.sqrt(np.maximum(rss, 0.0) / dof * inv22)
                 res["db"][e] = delta
                 res["b"][e] = 1.0 / delta
-                res["xb"][e] = q0
-                res["vb"][e] = q1
-                res["xd"][e] = q0 / delta
-                res["vd"][e] = q1 / delta
+                res["xb"][e] = q0v
+                res["vb"][e] = q1v
+                res["xd"][e] = q0v / delta
+                res["vd"][e] = q1v / delta
                 res["sdb"][e] = sdl
                 res["sb"][e] = sdl / delta**2
         for key in ("b", "db", "xd", "vd", "xb", "vb", "sb", "sdb"):
