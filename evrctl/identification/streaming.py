@@ -48,12 +48,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Literal
+from typing import Literal, TypeVar
 
 import numpy as np
 
 from evrctl.exceptions import ArgumentError, NonFiniteError, NonIncreasingTimeError
 from evrctl.identification.embodied import (
+    _FIELDS,
     WINDOW_RTOL,
     EmbodiedEstimate,
     EstimateStd,
@@ -66,8 +67,35 @@ from evrctl.identification.excitation import (
 
 __all__ = ["SlidingWindowEstimator"]
 
+_T = TypeVar("_T")
+
 _NAN = float("nan")
 _ZERO10 = (0.0,) * 10
+
+
+def _bil(
+    a: tuple[float, float, float], b: tuple[float, float, float], i: tuple[float, ...]
+) -> float:
+    """``a^T inv b`` for a symmetric 3x3 ``inv`` stored as (i00, i01, i02, i11, i12, i22)."""
+    b0, b1, b2 = b
+    return (
+        a[0] * (i[0] * b0 + i[1] * b1 + i[2] * b2)
+        + a[1] * (i[1] * b0 + i[3] * b1 + i[4] * b2)
+        + a[2] * (i[2] * b0 + i[4] * b1 + i[5] * b2)
+    )
+
+
+def _fast(cls: type[_T], fields: dict[str, object]) -> _T:
+    """Build a frozen dataclass without its generated ``__init__`` (hot path).
+
+    The generated ``__init__`` of a frozen dataclass sets every field through
+    ``object.__setattr__``; for the per-frame estimate that is a noticeable share of the
+    cost. ``fields`` must name every field (the classes used here have no
+    ``__post_init__``).
+    """
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
 
 
 def _min_eig_unit3(a: float, b: float, c: float) -> tuple[float, float]:
@@ -92,7 +120,7 @@ def _chol3(
     b0: float,
     b1: float,
     b2: float,
-) -> tuple[tuple[float, float, float], tuple[tuple[float, float, float], ...]] | None:
+) -> tuple[tuple[float, float, float], tuple[float, ...]] | None:
     """Solve a SPD 3x3 system by unit-diagonal-scaled Cholesky; x and the full inverse."""
     if a00 <= 0.0 or a11 <= 0.0 or a22 <= 0.0:
         return None
@@ -126,8 +154,7 @@ def _chol3(
     i11 = (m11 * m11 + m21 * m21) / (d1 * d1)
     i12 = (m21 * m22) / (d1 * d2)
     i22 = (m22 * m22) / (d2 * d2)
-    inv = ((i00, i01, i02), (i01, i11, i12), (i02, i12, i22))
-    return (x0 / d0, x1 / d1, x2 / d2), inv
+    return (x0 / d0, x1 / d1, x2 / d2), (i00, i01, i02, i11, i12, i22)
 
 
 class SlidingWindowEstimator:
@@ -213,10 +240,11 @@ class SlidingWindowEstimator:
         >>> sw.add_control(0.0, 1.0); sw.reset(); sw.n_frames
         0
         """
-        # command: last knot and the slope of the segment that follows it
+        # command: the knot in effect at the chain time, and the knots not yet reached
         self._tk: float | None = None
         self._uk = 0.0
-        self._m = 0.0
+        self._knots: deque[tuple[float, float]] = deque()
+        self._t_last_knot = -math.inf
         # integration chain, relative to the current block origin, at time _tc
         self._tc: float | None = None
         self._i1 = 0.0
@@ -271,9 +299,9 @@ class SlidingWindowEstimator:
             raise NonFiniteError(
                 "u" if math.isfinite(tt) else "t", None, f"control sample ({t}, {u}) is not finite"
             )
-        if self._tk is not None and tt <= self._tk:
+        if tt <= self._t_last_knot:
             raise NonIncreasingTimeError(
-                "t", None, f"control times must increase: {tt!r} after {self._tk!r}"
+                "t", None, f"control times must increase: {tt!r} after {self._t_last_knot!r}"
             )
         if tt < self._t_done:
             raise ArgumentError(
@@ -282,18 +310,14 @@ class SlidingWindowEstimator:
                 f"control sample at t = {tt!r} is older than the frame at {self._t_done!r} "
                 "that was already integrated; add commands before the frames that follow them",
             )
-        if self.hold == "linear" and self._tk is not None:
-            self._m = (uu - self._uk) / (tt - self._tk)
+        self._knots.append((tt, uu))
+        self._t_last_knot = tt
+        self.n_controls += 1
         pend = self._pending
         while pend and pend[0][0] <= tt:
             tf, ph = pend.popleft()
-            self._advance(tf)
+            self._integrate_to(tf)
             self._record(tf, ph)
-        self._advance(tt)
-        self._tk = tt
-        self._uk = uu
-        self._m = 0.0
-        self.n_controls += 1
 
     def add_frame(self, t: float, phi: float | None) -> None:
         """Add a camera measurement ``Phi_W`` at time ``t`` (None/NaN = dropped frame).
@@ -332,27 +356,46 @@ class SlidingWindowEstimator:
             self._dropped.append(tt)
             return
         ph = float(phi)
-        if self._tk is not None and tt <= self._tk:
-            # command history up to tt is known
-            self._advance(tt)
+        if tt <= self._t_last_knot and not self._pending:
+            # the command history up to tt is known
+            self._integrate_to(tt)
             self._record(tt, ph)
         else:
             self._pending.append((tt, ph))
 
     # ------------------------------------------------------------------ internals
+    def _integrate_to(self, t: float) -> None:
+        """Move the integral chain to time ``t``, consuming the command knots up to it."""
+        knots = self._knots
+        if self._tc is None:
+            # no chain yet (first frame): only the command in effect at t matters
+            while knots and knots[0][0] <= t:
+                self._tk, self._uk = knots.popleft()
+            return
+        while knots and knots[0][0] <= t:
+            tk, uk = knots[0]
+            self._advance(tk)
+            knots.popleft()
+            self._tk, self._uk = tk, uk
+        self._advance(t)
+
     def _advance(self, t: float) -> None:
-        """Propagate the integral chain to time ``t`` with the current command segment."""
+        """Propagate the chain to ``t`` within the current command segment."""
         tc = self._tc
         if tc is None:
             return
         L = t - tc
         if L <= 0.0:
             return
-        if self._tk is None:
+        tk = self._tk
+        if tk is None:
             u0, m = 0.0, 0.0
         else:
-            m = self._m
-            u0 = self._uk + m * (tc - self._tk)
+            m = 0.0
+            if self.hold == "linear" and self._knots:
+                tn, un = self._knots[0]
+                m = (un - self._uk) / (tn - tk)
+            u0 = self._uk + m * (tc - tk)
         i1 = self._i1
         self._i2 += i1 * L + L * L * (u0 / 2.0 + m * L / 6.0)
         self._i1 = i1 + L * (u0 + m * L / 2.0)
@@ -466,7 +509,7 @@ class SlidingWindowEstimator:
         if self.hold == "zoh" and self._pending:
             while self._pending:
                 tf, ph = self._pending.popleft()
-                self._advance(tf)
+                self._integrate_to(tf)
                 self._record(tf, ph)
         if not self._dirty:
             return self._cache
@@ -508,8 +551,30 @@ class SlidingWindowEstimator:
         dq = self._dropped
         while dq and dq[0] <= thr:
             dq.popleft()
+        n_drop = 0
+        for x in dq:
+            if x > t_e:
+                break
+            n_drop += 1
         if n < need:
             return None
+        t_latest = self._t_last_frame
+        if t_latest > t_e:
+            # frames were lost (or are pending) after t_e: the window ending at the latest
+            # frame must still hold enough frames
+            thr2 = t_latest - self._wthr
+            gone = 0
+            j = ps
+            while j < npv and prev[j][0] <= thr2:
+                gone += 1
+                j += 1
+            if j >= npv:
+                j = cs if ps >= npv else 0
+                while j < len(cur) and cur[j][0] <= thr2:
+                    gone += 1
+                    j += 1
+            if n - gone + len(self._pending) < need:
+                return None
         # middle frame of the window (excitation origin), in current coordinates
         j = (n - 1) // 2
         if ps < npv:
@@ -544,15 +609,19 @@ class SlidingWindowEstimator:
         ok = moving and lam >= self.threshold
         if not ok:
             return None
-        rep = ExcitationReport(
-            gram=gram,
-            min_eigenvalue=lam,
-            condition_number=lmax / lam if lam > 0 else math.inf,
-            threshold=self.threshold,
-            ok=True,
-            n_samples=n,
-            min_samples=4,
-            t0=mrec[0],
+        rep = _fast(
+            ExcitationReport,
+            {
+                "gram": gram,
+                "min_eigenvalue": lam,
+                "condition_number": lmax / lam if lam > 0 else math.inf,
+                "threshold": self.threshold,
+                "ok": True,
+                "n_samples": n,
+                "min_samples": 4,
+                "t0": mrec[0],
+                "reason": "",
+            },
         )
         last = cur[-1]
         tle, i1e, i2e = last[1], last[2], last[3]
@@ -589,8 +658,15 @@ class SlidingWindowEstimator:
             X_nat, V_nat = q0, q1
             rss_phi = rss / (delta * delta)
         s2 = rss / dof if dof > 0 else _NAN
-        MI = [[sum(r[a] * inv[a][b] for a in range(3)) for b in range(3)] for r in Mrows]
-        cov = [[s2 * (mi[0] * r[0] + mi[1] * r[1] + mi[2] * r[2]) for r in Mrows] for mi in MI]
+        r_s, r_x, r_v = Mrows
+        cov = [
+            [s2 * _bil(r_s, r_s, inv), s2 * _bil(r_s, r_x, inv), s2 * _bil(r_s, r_v, inv)],
+            [0.0, s2 * _bil(r_x, r_x, inv), s2 * _bil(r_x, r_v, inv)],
+            [0.0, 0.0, s2 * _bil(r_v, r_v, inv)],
+        ]
+        cov[1][0] = cov[0][1]
+        cov[2][0] = cov[0][2]
+        cov[2][1] = cov[1][2]
         vs, vx, vv = cov[0][0], cov[1][1], cov[2][2]
         sd_s = math.sqrt(vs) if vs >= 0 else _NAN
         sd_inv = sd_s / (s_nat * s_nat)
@@ -606,13 +682,14 @@ class SlidingWindowEstimator:
         sst = s33 - s03 * s03 / s00
         fitp = 100.0 * (1.0 - math.sqrt(rss_phi / sst)) if sst > 0 else _NAN
         if self.method == "unbiased":
-            std = EstimateStd(sd_s, sd_inv, sd_X, sd_V, sd_Xr, sd_Vr)
+            sds = (sd_s, sd_inv, sd_X, sd_V, sd_Xr, sd_Vr)
             vals = (s_nat, 1.0 / s_nat, X_nat, V_nat, X_nat / s_nat, V_nat / s_nat)
         else:
-            std = EstimateStd(sd_inv, sd_s, sd_Xr, sd_Vr, sd_X, sd_V)
+            sds = (sd_inv, sd_s, sd_Xr, sd_Vr, sd_X, sd_V)
             vals = (1.0 / s_nat, s_nat, X_nat / s_nat, V_nat / s_nat, X_nat, V_nat)
-        est = EmbodiedEstimate(
-            *vals,
+        std = _fast(EstimateStd, dict(zip(_FIELDS, sds, strict=True)))
+        fields: dict[str, object] = dict(zip(_FIELDS, vals, strict=True))
+        fields.update(
             t_ref=t_e,
             method=self.method,
             std=std,
@@ -620,13 +697,18 @@ class SlidingWindowEstimator:
             residual_rms=math.sqrt(rss_phi / n),
             fit_percent=fitp,
             n_samples=n,
-            n_dropped=len(dq),
+            n_dropped=n_drop,
             n_axes=1,
             t_start=first[0],
             t_end=t_e,
             hold=self.hold,
             covariance=np.array(cov),
+            _t_u=None,
+            _u=None,
+            _t=None,
+            _phi=None,
         )
+        est = _fast(EmbodiedEstimate, fields)
         self._cache = est
         return est
 
