@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from evrctl.exceptions import ArgumentError, EstimationError
 from evrctl.identification.signals import (
+    _exp_filter_knots,
     basis_filtered_double_integral,
     exponential_filter,
     integrals,
@@ -80,7 +81,8 @@ class _LagRegressors:
 
     def filtered(self, tau: float) -> FloatArray:
         """``(f_tau * u)(t)`` at the frame times, exact for the held command; (n_in, N)."""
-        yk = exponential_filter(self.t_u, self.u, [tau], hold=self.hold)[:, 0, :]  # type: ignore[arg-type]
+        # inputs were validated once by the caller: use the filter core directly
+        yk = _exp_filter_knots(self.t_u, self.u, np.array([tau]), self.hold)[:, 0, :]
         e = np.exp(-self.s / tau)
         e1 = -np.expm1(-self.s / tau)
         y = yk[:, self.k] * e + self.u_k * e1 + self.m_k * (self.s - tau * e1)
@@ -211,7 +213,7 @@ def first_order_fit(
     initial_state: bool,
     tau_bounds: tuple[float, float],
     hold: str,
-    n_grid: int = 25,
+    n_grid: int = 12,
 ) -> FirstOrderSolution:
     """Variable-projection fit of the first-order model (see the module docstring).
 
@@ -246,7 +248,7 @@ def first_order_fit(
     costs = np.array([cost(g) for g in grid])
     i = int(np.argmin(costs))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, n_grid - 1)]
-    opt = minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": 1e-7})
+    opt = minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": 1e-6})
     log_tau = float(opt.x) if opt.fun <= costs[i] else float(grid[i])
     tau = float(np.exp(log_tau))
     at_bound = log_tau - lo < 1e-3 or hi - log_tau < 1e-3
@@ -490,7 +492,9 @@ def solve_bounded_ls(
     lbs = lb[bnd] * norms
     kwargs: dict[str, Any] = {}
     if solver == "proxqp":
-        kwargs = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 20000}
+        kwargs = {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 20000}
+    elif solver == "cvxopt":
+        kwargs = {"abstol": 1e-12, "reltol": 1e-12, "feastol": 1e-12}
     try:
         sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, lb=lbs), solver=solver, **kwargs)
     except Exception as exc:  # solver back-ends raise their own exception types

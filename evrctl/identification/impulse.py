@@ -398,6 +398,9 @@ class ImpulseEstimate:
 # ------------------------------------------------------------------------ estimation
 
 
+_N_HARMONICS = 64
+
+
 class _Quantisation:
     """Variance added by structured pixel quantisation (random quantisation phase).
 
@@ -407,22 +410,42 @@ class _Quantisation:
     errors have covariance ``q² R(p_t - p_s)``, ``R(δ) = 1/12 - {δ}(1 - {δ})/2``. The
     white part (``1/12`` on the diagonal) is already in the residual variance; the
     correlated excess is added here through the estimator's influence rows ``k``:
-    ``q² max(0, k' (R - I/12) k)``.
+    ``q² max(0, k' (R - I/12) k)``, evaluated in O(N) per quantity from the Fourier
+    series of ``R`` (64 harmonics), with ``p_t`` the model's prediction.
     """
 
     def __init__(self, q: float, predicted: FloatArray, influence: FloatArray) -> None:
-        pos = predicted / q
-        dlt = pos[:, None] - pos[None, :]
-        frac = dlt - np.floor(dlt)
-        R = 1.0 / 12.0 - frac * (1.0 - frac) / 2.0
-        np.fill_diagonal(R, 0.0)
+        # R(δ) = Σ_{m>=1} cos(2π m δ) / (2 π² m²): k'Rk = Σ_m |Σ_t k_t e^{2πi m p_t}|² / (2π²m²)
+        m = np.arange(1, _N_HARMONICS + 1, dtype=np.float64)
+        self.weights = 1.0 / (2.0 * np.pi**2 * m**2)
+        self.white = float(self.weights.sum())  # ≈ 1/12, the diagonal of R
+        ang = 2.0 * np.pi * (predicted / q)
+        z = np.exp(1j * ang)
+        zm = np.cumprod(np.broadcast_to(z, (m.size, z.size)), axis=0)  # z^m, (M, N)
+        self._zr = np.ascontiguousarray(zm.real)
+        self._zi = np.ascontiguousarray(zm.imag)
         self.q = q
-        self.R = R
-        self.influence = influence
+        infl = np.ascontiguousarray(influence)
+        # project once: every requested variance is then a small quadratic form
+        self._fr = self._zr @ infl
+        self._fi = self._zi @ infl
+        self._gram = infl.T @ infl
+
+    def quad(self, k: FloatArray) -> float:
+        """``q² max(0, k' (R - I/12) k)`` for an influence vector ``k`` over the frames."""
+        fr = self._zr @ k
+        fi = self._zi @ k
+        corr = float(self.weights @ (fr * fr + fi * fi)) - self.white * float(k @ k)
+        return self.q**2 * max(0.0, corr)
 
     def variance(self, grad: FloatArray) -> float:
-        k = self.influence @ grad
-        return self.q**2 * max(0.0, float(k @ self.R @ k))
+        """Quantisation variance of the linear functional ``grad`` of the parameters."""
+        fr = self._fr @ grad
+        fi = self._fi @ grad
+        corr = float(self.weights @ (fr * fr + fi * fi)) - self.white * float(
+            grad @ self._gram @ grad
+        )
+        return self.q**2 * max(0.0, corr)
 
 
 def _detect_quantum(y: FloatArray) -> float | None:
@@ -736,8 +759,7 @@ def fit_impulse_response(
         tau_var = max(float(sol.cov[tau_idx, tau_idx]), 0.0)
         q0 = quants[0]
         if q0 is not None:
-            k_tau = sol.influence[0, :, p]
-            tau_var += q0.q**2 * max(0.0, float(k_tau @ q0.R @ k_tau))
+            tau_var += q0.quad(sol.influence[0, :, p])
         tau_std: float | None = float(np.sqrt(tau_var))
         used_basis: ExponentialBasis | FIRBasis = ExponentialBasis([sol.tau])
         raw_coef = sol.theta[:, n_poly : n_poly + n_in][:, :, None]
