@@ -761,27 +761,40 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
 
     t_pre = min(3.0, 0.5 * T_osc)
     track(rec, ctl, osc, t_pre, phi_b=phi_b)
-    pre = _identify(rec, t_s, model)
-    tau_hat = float(pre.tau) if pre.tau is not None else 0.1
-    ctl.retune(pre.distance, pre.gravity, tau_hat, min(3.0, 0.3 / max(tau_hat, 1e-3)))
+    tau_hat = 0.1
+    try:
+        pre = _identify(rec, t_s, model)
+        if pre.distance > 0 and pre.gravity > 0:
+            tau_hat = float(pre.tau) if pre.tau is not None else 0.1
+            ctl.retune(pre.distance, pre.gravity, tau_hat, min(3.0, 0.3 / max(tau_hat, 1e-3)))
+    except EvrError:  # keep the lift's scale; the full record decides
+        pass
     track(rec, ctl, osc, T_osc - t_pre, phi_b=phi_b)
-    est = _identify(rec, t_s, model)
+    t_fit = t_s
     rounds: list[AdaptiveRound] = st["rounds"]
     t_r = t_s
+    est: ImpulseEstimate | None = None
     for k in range(max_rounds):
-        rounds.append(AdaptiveRound(k, t_r, rec.t, amp_now[0], omega / (2 * math.pi),
-                                    float(est.distance), float(est.std.distance)))
-        st["estimate"] = est
-        if rounds[-1].relative_std <= tgt or k == max_rounds - 1:
-            break
-        # more vigorous (within the stroke and the no-pull limit), then longer
-        kap = est.gravity / est.distance
-        amp_now[0] = min(1.5 * amp_now[0], oscillation_limit(kap, omega, stroke, 0.6))
+        try:
+            est = _identify(rec, t_fit, model)
+        except EvrError:
+            if k == max_rounds - 1:
+                raise
+            est = None
+        if est is not None:
+            rounds.append(AdaptiveRound(k, t_r, rec.t, amp_now[0], omega / (2 * math.pi),
+                                        float(est.distance), float(est.std.distance)))
+            st["estimate"] = est
+            if rounds[-1].relative_std <= tgt or k == max_rounds - 1:
+                break
+            # more vigorous (within the stroke and the no-pull limit), then longer
+            kap = est.gravity / est.distance
+            amp_now[0] = min(1.5 * amp_now[0], oscillation_limit(kap, omega, stroke, 0.6))
+            ctl.retune(est.distance, est.gravity, float(est.tau or tau_hat), ctl.omega)
         t_r = rec.t
-        ctl.retune(est.distance, est.gravity, float(est.tau or tau_hat), ctl.omega)
         track(rec, ctl, osc, 0.5 * T_osc, phi_b=phi_b)
-        est = _identify(rec, t_s, model)
     rec.end()
+    assert est is not None
     d_e, g_e = float(est.distance), float(est.gravity)
     tau_e = float(est.tau) if est.tau is not None else 0.1
     if not (d_e > 0 and g_e > 0):
@@ -933,10 +946,18 @@ def evaluate_jump(result: JumpResult) -> JumpResult:
     if flight is None:
         out = JumpOutcome(False, False, None, None, None, dist, truth, errors)
     else:
-        out = JumpOutcome(True, bool(flight.landed_on_platform),
+        surface = str(flight.landing_surface)
+        x = float(flight.landing_position[0])
+        line_x = float(getattr(flight, "line_x", x))
+        # A fast foot can penetrate a few mm in the 1 ms step that first detects the contact,
+        # which the plant then reports as the platform's *side*; the side faces are 1 m
+        # from the line, so a first contact within 0.85 m of the line is on the top face.
+        if surface == "landing platform side" and abs(x - line_x) <= 0.85:
+            surface = "landing platform"
+        out = JumpOutcome(True, surface == "landing platform",
                           tuple(float(v) for v in flight.landing_position),  # type: ignore[arg-type]
-                          float(flight.aim_error), str(flight.landing_surface),
-                          float(flight.distance), truth, errors)
+                          float(flight.aim_error), surface, float(flight.distance), truth,
+                          errors)
     status = result.status
     if result.launched:
         status = "landed" if out.success else "missed"

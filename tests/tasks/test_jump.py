@@ -1,0 +1,219 @@
+"""End-to-end tests of the uncalibrated jump task on the MuJoCo jumper."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import replace
+from typing import Any
+
+import matplotlib
+import numpy as np
+import pytest
+
+matplotlib.use("Agg")
+
+from evrctl.exceptions import ExcitationError  # noqa: E402
+from evrctl.hardware.base import Observation  # noqa: E402
+from evrctl.hardware.mujoco_jumper import MujocoJumper  # noqa: E402
+from evrctl.tasks.jump import JumpResult, evaluate_jump, jump  # noqa: E402
+
+
+class _Guard:
+    active = True
+
+
+class _GuardedTruth(Mapping[str, Any]):
+    """Truth that fails the test if anything reads it while the task runs."""
+
+    def __init__(self, inner: Mapping[str, Any], guard: _Guard) -> None:
+        self._inner, self._guard = inner, guard
+
+    def _check(self) -> None:
+        if self._guard.active:
+            raise AssertionError("the task read obs.truth during the run")
+
+    def __getitem__(self, k: str) -> Any:
+        self._check()
+        return self._inner[k]
+
+    def __iter__(self) -> Iterator[str]:
+        self._check()
+        return iter(self._inner)
+
+    def __len__(self) -> int:
+        self._check()
+        return len(self._inner)
+
+    def __bool__(self) -> bool:
+        return True
+
+
+class FaultyPlant:
+    """Wraps a MujocoJumper: guards truth and injects faults (lost frames)."""
+
+    def __init__(self, plant: MujocoJumper, *, lose: tuple[float, float] | None = None) -> None:
+        self.p = plant
+        self.dt = plant.dt
+        self.n_inputs = plant.n_inputs
+        self.guard = _Guard()
+        self.lose = lose
+        self.legs: list[bool] = []
+
+    def _wrap(self, obs: Observation) -> Observation:
+        kw: dict[str, Any] = {"truth": _GuardedTruth(obs.truth, self.guard)}
+        if self.lose is not None and obs.frame_time is not None and \
+                self.lose[0] <= obs.t <= self.lose[1]:
+            kw.update(phi=None, lost="frame dropped")
+        return replace(obs, **kw)
+
+    def reset(self, seed: int | None = None) -> Observation:
+        return self._wrap(self.p.reset(seed=seed))
+
+    def step(self, u: Any) -> Observation:
+        return self._wrap(self.p.step(u))
+
+    def set_tilt(self, angle: float) -> None:
+        self.p.set_tilt(angle)
+
+    def set_legs_enabled(self, enabled: bool) -> None:
+        self.legs.append(bool(enabled))
+        self.p.set_legs_enabled(enabled)
+
+    def close(self) -> None:
+        self.p.close()
+
+    def __enter__(self) -> FaultyPlant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@pytest.fixture(scope="module")
+def default_run() -> JumpResult:
+    with MujocoJumper(render="projected", seed=0) as plant:
+        return evaluate_jump(jump(plant, seed=0))
+
+
+def test_default_jump_lands_on_the_line(default_run: JumpResult) -> None:
+    res = default_run
+    assert res.status == "landed", res.message
+    o = res.outcome
+    assert o is not None and o.success
+    assert o.aim_error is not None and abs(o.aim_error) <= 0.03
+    # identification against ground truth: d/b = 15, g/b = 49.05, tau = 0.1
+    assert res.estimate is not None
+    assert abs(o.errors["distance"]) < 0.02
+    assert abs(o.errors["gravity"]) < 1e-3
+    assert abs(o.errors["tau"]) < 0.05
+    # the 1-sigma covers the error (3 sigma)
+    assert abs(res.estimate.distance - o.truth["d_embodied"]) <= 3 * res.estimate.std.distance + 0.05
+    # stroke 0.5 m in multiples of d = 3 m
+    assert res.stroke is not None and abs(res.stroke - 0.5 / 3.0) < 0.03
+    names = [p.name for p in res.phases]
+    for n in ("lift", "stroke", "oscillation", "test hop", "tilt", "launch", "flight"):
+        assert n in names
+    assert res.rounds and res.hops and res.plan is not None
+
+
+def test_result_reports(default_run: JumpResult) -> None:
+    res = default_run
+    d = res.to_dict()
+    text = json.dumps(d)
+    assert '"aim_error"' in text and d["success"] is True
+    assert d["outcome"]["landing"]["position"][0] == pytest.approx(3.0, rel=0.03)
+    assert d["estimates"]["distance"]["std"] > 0
+    assert "aim error" in res.summary()
+    fig = res.plot()
+    assert len(fig.axes) >= 3
+    matplotlib.pyplot.close(fig)
+    assert res.t_u.size == res.u.size and res.t.size == res.phi.size
+    assert np.all(np.diff(res.t_u) > 0)
+
+
+def test_task_never_reads_truth() -> None:
+    plant = FaultyPlant(MujocoJumper(render="projected", seed=1))
+    with plant:
+        res = jump(plant, seed=1, oscillation_time=6.0)
+        plant.guard.active = False
+        res = evaluate_jump(res)
+    assert res.status == "landed", res.message
+    assert res.outcome is not None and abs(res.outcome.aim_error or 1.0) <= 0.03
+
+
+def test_lost_target_ends_safely() -> None:
+    plant = FaultyPlant(MujocoJumper(render="projected", seed=0), lose=(8.0, 9.0))
+    with plant:
+        res = jump(plant, seed=0)
+    assert res.status == "lost"
+    assert "lost" in res.message
+    assert plant.legs[-1] is False  # legs switched off
+    assert res.u[-1] == 0.0
+    assert not res.launched
+
+
+def test_short_dropout_is_tolerated() -> None:
+    plant = FaultyPlant(MujocoJumper(render="projected", seed=0), lose=(9.0, 9.06))
+    with plant:
+        res = jump(plant, seed=0)
+        plant.guard.active = False
+        res = evaluate_jump(res)
+    assert res.status == "landed", res.message
+
+
+def test_not_exciting_ends_safely(monkeypatch: pytest.MonkeyPatch) -> None:
+    import evrctl.identification as ident
+
+    def fail(*a: Any, **k: Any) -> Any:
+        raise ExcitationError("no excitation (injected)", figure=1.0, threshold=0.5)
+
+    monkeypatch.setattr(ident, "fit_impulse_response", fail)
+    with MujocoJumper(render="projected", seed=0) as plant:
+        res = jump(plant, seed=0, oscillation_time=6.0, max_rounds=1)
+    assert res.status == "not exciting"
+    assert "injected" in res.message
+    assert res.u[-1] == 0.0 and not res.launched
+
+
+def test_infeasible_jump_ends_safely() -> None:
+    with MujocoJumper(render="projected", seed=0) as plant:
+        res = jump(plant, seed=0, oscillation_time=6.0, u_max=60.0)
+    assert res.status == "infeasible"
+    assert "infeasible" in res.message
+    assert res.u[-1] == 0.0 and not res.launched
+
+
+def test_bad_arguments() -> None:
+    from evrctl.exceptions import ArgumentError
+
+    with MujocoJumper(render="projected") as plant:
+        with pytest.raises(ArgumentError):
+            jump(plant, oscillation_time=-1.0)
+        with pytest.raises(ArgumentError):
+            jump(plant, amplitude=0.5)
+
+
+def test_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
+    from evrctl.cli import main
+
+    code = main(["jump", "--render", "projected", "--json", "--no-progress",
+                 "--oscillation-period", "6"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == (0 if out["success"] else 1)
+    assert out["inputs"]["distance"] == 3.0
+    assert set(out["outcome"]["landing"]) >= {"position", "aim_error"}
+    assert main(["jump", "--distance", "-1", "--no-progress"]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kw", [dict(distance=1.0), dict(distance=4.0), dict(gravity=1.62),
+                                dict(gravity=3.71), dict(tau=0.2), dict(resolution=100),
+                                dict(gain=0.5)])
+def test_sweep_cells(kw: dict[str, float]) -> None:
+    with MujocoJumper(render="projected", seed=0, **kw) as plant:  # type: ignore[arg-type]
+        res = evaluate_jump(jump(plant, seed=0))
+    assert res.status == "landed", res.message
+    tol = 0.06 if kw.get("resolution") == 100 else 0.03
+    assert res.outcome is not None and abs(res.outcome.aim_error or math.inf) <= tol
