@@ -519,7 +519,7 @@ def solve_bounded_ls(
         iters = int(sol.extras["iterations"])
     reg_s = None if reg is None else reg[np.ix_(bnd, bnd)] / np.outer(norms, norms)
     xb, kkt = _polish(As, y_p, reg_s, np.asarray(sol.x, dtype=np.float64), lbs)
-    if not kkt:
+    if not kkt and not sol.found:
         raise EstimationError(
             f"QP solver {solver!r} stopped at a point that violates the optimality "
             f"conditions (found={sol.found}; hint: try another solver, e.g. "

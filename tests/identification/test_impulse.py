@@ -462,3 +462,24 @@ def test_result_object() -> None:
     with pytest.raises(AttributeError):
         est.distance = 1.0  # type: ignore[misc]
     assert default_jump_basis().n == 50
+
+
+@pytest.mark.parametrize("kernel", ["tc", "dc"])
+def test_multisine_regularised_basis_within_one_percent(kernel: str) -> None:
+    """Multisine (0.3 + 1 Hz, same peak as the paper's sine): the kernel-regularised basis
+    model pins the DC gain. Without the sign constraint: non-negativity truncates the
+    noise and biases the DC gain upward by 2-3 % (measured), the prior already keeps the
+    impulse response stable and smooth."""
+    t_f, x_f, t_u, u, b = _multisine_loop()
+    err, z = [], []
+    for off in OFFSETS[::2]:
+        est = fit_impulse_response(t_f, camera(x_f, offset=float(off)), u, t_u, model="basis",
+                                   regularization=kernel, nonnegative=False)
+        err.append(est.distance / (3.0 / b) - 1)
+        z.append((est.distance - 3.0 / b) / est.std.distance)
+    assert abs(float(np.mean(err))) < 0.01
+    assert (np.abs(z) <= 3).mean() >= 0.95
+    # unregularised: the same data leave the DC gain ill-conditioned, and .std shows it
+    weak = fit_impulse_response(t_f, camera(x_f, offset=0.1), u, t_u, model="basis",
+                                check=False)
+    assert weak.std.distance / weak.distance > 1.0
