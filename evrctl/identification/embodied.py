@@ -845,8 +845,10 @@ def _frame_increments(
     if n < 2:
         return d1, d2, nz
     m = tu.size
-    inner = tu[(tu > t[0]) & (tu < t[-1])]
-    pts = np.union1d(t, inner)
+    if m == n and np.array_equal(tu, t):
+        pts = t
+    else:
+        pts = np.union1d(t, tu[(tu > t[0]) & (tu < t[-1])])
     p0 = pts[:-1]
     p1 = pts[1:]
     L = p1 - p0
@@ -908,6 +910,35 @@ def _shift_moments(
     return out
 
 
+def _shift_gram(
+    S: FloatArray, dt: FloatArray, c1: FloatArray, kappa: FloatArray
+) -> tuple[FloatArray, ...]:
+    """The six Gram entries of ``[1, t - dt, I - c1 t + kappa]`` (see :func:`_shift_moments`)."""
+    n, St, SI, Stt, StI, SII = S[0], S[1], S[2], S[4], S[5], S[7]
+    g01 = St - dt * n
+    g02 = SI - c1 * St + kappa * n
+    g11 = Stt - 2 * dt * St + dt * dt * n
+    g12 = StI - c1 * Stt + kappa * St - dt * SI + dt * c1 * St - dt * kappa * n
+    g22 = (
+        SII
+        + c1 * c1 * Stt
+        + kappa * kappa * n
+        - 2 * c1 * StI
+        + 2 * kappa * SI
+        - 2 * c1 * kappa * St
+    )
+    return n, g01, g02, g11, g12, g22
+
+
+def _min_eig_corr(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
+    """Minimum eigenvalue of ``[[1, a, b], [a, 1, c], [b, c, 1]]`` (closed form)."""
+    p = a * a + b * b + c * c
+    r = np.sqrt(p / 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        arg = np.clip(np.where(r > 0, (a * b * c) / (r * r * r), 0.0), -1.0, 1.0)
+    return np.asarray(1.0 + 2 * r * np.cos((np.arccos(arg) + 2 * np.pi) / 3), dtype=np.float64)
+
+
 def _chol3_solve(
     a00: FloatArray,
     a01: FloatArray,
@@ -941,18 +972,6 @@ def _chol3_solve(
         x0 = z0 - l10 * x1 - l20 * x2
         inv22 = 1.0 / (l22 * l22 * d2 * d2)
         return x0 / d0, x1 / d1, x2 / d2, inv22
-
-
-def _min_eig_unit3(G: FloatArray) -> FloatArray:
-    """Minimum eigenvalue of unit-diagonal symmetric 3x3 matrices (closed form)."""
-    a, b, c = G[:, 0, 1], G[:, 0, 2], G[:, 1, 2]
-    p = a * a + b * b + c * c
-    q = 2 * a * b * c
-    r = np.sqrt(p / 3)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        arg = np.clip(np.where(r > 0, q / (2 * r**3), 0.0), -1.0, 1.0)
-    th = np.arccos(arg)
-    return np.asarray(1.0 + 2 * r * np.cos((th + 2 * np.pi) / 3), dtype=np.float64)
 
 
 def sliding_fit(
@@ -1048,93 +1067,101 @@ def sliding_fit(
     keep = np.flatnonzero(np.isfinite(as_signals(phi, n_all, "phi", finite=False)).all(axis=0))
     y = ph[0]
     n = tt.size
-    nan = np.full(n_all, np.nan)
-    out = {k: nan.copy() for k in ("b", "db", "xd", "vd", "xb", "vb", "sb", "sdb", "ex")}
     s_idx = np.searchsorted(tt, tt - win * (1.0 - WINDOW_RTOL), side="right")
     n_w = np.arange(n) - s_idx + 1
-    B = max(int(n_w.max()) if n else 1, 1)
-    d1, d2, nzc = _frame_increments(tu, uu, tt, hold)
-    h = np.zeros(n)
-    h[1:] = np.diff(tt)
+    # blocks of B frames (B >= the longest window; 4x so that most windows lie in one)
+    B = max(4 * int(n_w.max()) if n else 1, 1)
     nb = -(-n // B)
-    pad = nb * B - n
+    NP = nb * B
+    d1, d2, nzc = _frame_increments(tu, uu, tt, hold)
 
     def blk(x: FloatArray) -> FloatArray:
-        return np.concatenate([x, np.zeros(pad)]).reshape(nb, B)
+        out = np.zeros(NP)
+        out[:n] = x
+        return out.reshape(nb, B)
 
-    H, D1, D2 = blk(h), blk(d1), blk(d2)
+    H = blk(np.diff(tt, prepend=tt[0]))
+    D1 = blk(d1)
     D1[:, 0] = 0.0
     I1 = np.cumsum(D1, axis=1)
-    I2 = np.zeros_like(I1)
-    I2[:, 1:] = np.cumsum(I1[:, :-1] * H[:, 1:] + D2[:, 1:], axis=1)
+    I2 = np.zeros((nb, B))
+    np.cumsum(I1[:, :-1] * H[:, 1:] + blk(d2)[:, 1:], axis=1, out=I2[:, 1:])
     first = np.arange(nb) * B
     T0 = tt[first]
     Y0 = y[first]
+    TL = blk(tt) - T0[:, None]
+    YL = blk(y) - Y0[:, None]
     bid = np.arange(n) // B
-    tl = tt - T0[bid]
-    yl = y - Y0[bid]
-    i1 = I1.ravel()[:n]
-    i2 = I2.ravel()[:n]
+    tl = TL.ravel()
+    i1 = I1.ravel()
+    i2 = I2.ravel()
     # transition constants from block k-1 to block k (state of k-1's chain at k's origin)
     c1 = np.zeros(nb)
     c2 = np.zeros(nb)
     if nb > 1:
-        lastI1 = I1[:-1, -1]
-        lastI2 = I2[:-1, -1]
-        c1[1:] = lastI1 + d1[first[1:]]
-        c2[1:] = lastI2 + lastI1 * h[first[1:]] + d2[first[1:]]
+        c1[1:] = I1[:-1, -1] + d1[first[1:]]
+        c2[1:] = I2[:-1, -1] + I1[:-1, -1] * H[1:, 0] + d2[first[1:]]
     dT = np.zeros(nb)
     dT[1:] = np.diff(T0)
     dY = np.zeros(nb)
     dY[1:] = np.diff(Y0)
-    g = np.stack([np.ones(n), tl, i2, yl])
-    prod = np.stack([g[i] * g[j] for i, j in _PAIRS])  # (10, n)
-    C = np.empty_like(prod)
-    for q in range(10):
-        C[q] = np.cumsum(blk(prod[q]), axis=1).ravel()[:n]
+    # within-block cumulative moments of g = [1, t, I2, phi] (10 unique products)
+    C3 = np.empty((10, nb, B))
+    C3[0] = np.arange(1, B + 1, dtype=np.float64)
+    np.cumsum(TL, axis=1, out=C3[1])
+    np.cumsum(I2, axis=1, out=C3[2])
+    np.cumsum(YL, axis=1, out=C3[3])
+    np.cumsum(TL * TL, axis=1, out=C3[4])
+    np.cumsum(TL * I2, axis=1, out=C3[5])
+    np.cumsum(TL * YL, axis=1, out=C3[6])
+    np.cumsum(I2 * I2, axis=1, out=C3[7])
+    np.cumsum(I2 * YL, axis=1, out=C3[8])
+    np.cumsum(YL * YL, axis=1, out=C3[9])
+    C = C3.reshape(10, NP)
     nzcum = np.cumsum(nzc)
     need = max(int(np.ceil(ratio * win * rate - 1e-9)), 4) if np.isfinite(rate) else 4
-    res_b = np.full(n, np.nan)
-    res = {k: np.full(n, np.nan) for k in ("b", "db", "xd", "vd", "xb", "vb", "sb", "sdb", "ex")}
+    keys = ("b", "db", "xd", "vd", "xb", "vb", "sb", "sdb")
+    res = {key: np.empty(n) for key in keys}
+    lam_all = np.empty(n)
+    ok_all = np.empty(n, dtype=bool)
     for lo in range(0, n, chunk):
-        e = np.arange(lo, min(lo + chunk, n))
-        s = s_idx[e]
-        k = bid[e]
+        hi = min(lo + chunk, n)
+        s = s_idx[lo:hi]
+        k = bid[lo:hi]
         b0 = first[k]
-        S = C[:, e] - np.where(s > b0, C[:, np.maximum(s - 1, 0)], 0.0)
+        S = C[:, lo:hi].copy()
+        inner = np.flatnonzero(s > b0)
+        S[:, inner] -= C[:, s[inner] - 1]
         spans = np.flatnonzero(s < b0)
         if spans.size:
             kk = k[spans]
             P = C[:, first[kk] - 1] - C[:, s[spans] - 1]
             S[:, spans] += _shift_moments(P, dT[kk], c1[kk], c1[kk] * dT[kk] - c2[kk], dY[kk])
-        nw = n_w[e]
+        nw = n_w[lo:hi]
         # excitation at the middle frame of the window, in block-k coordinates
         mfr = s + (nw - 1) // 2
         tm = tt[mfr] - T0[k]
-        i1m = i1[mfr].copy()
-        i2m = i2[mfr].copy()
-        inprev = mfr < b0
-        if inprev.any():
+        i1m = i1[mfr]
+        i2m = i2[mfr]
+        inprev = np.flatnonzero(mfr < b0)
+        if inprev.size:
             kk = k[inprev]
-            tprev = tl[mfr[inprev]]
-            i2m[inprev] = i2m[inprev] - c2[kk] - c1[kk] * (tprev - dT[kk])
-            i1m[inprev] = i1m[inprev] - c1[kk]
-        G = _shift_moments(S, tm, i1m, i1m * tm - i2m, np.zeros_like(tm))
+            i2m[inprev] -= c2[kk] + c1[kk] * (tl[mfr[inprev]] - dT[kk])
+            i1m[inprev] -= c1[kk]
+        g00, g01, g02, g11, g12, g22 = _shift_gram(S, tm, i1m, i1m * tm - i2m)
         with np.errstate(invalid="ignore", divide="ignore"):
-            q0, q1, q2 = np.sqrt(G[0]), np.sqrt(np.maximum(G[4], 0)), np.sqrt(np.maximum(G[7], 0))
-            Gn = np.empty((e.size, 3, 3))
-            Gn[:, 0, 1] = G[1] / (q0 * q1)
-            Gn[:, 0, 2] = G[2] / (q0 * q2)
-            Gn[:, 1, 2] = G[5] / (q1 * q2)
-        moving = (nzcum[e] - nzcum[s]) > 0
-        lam = np.where(moving & (q2 > 0) & (q1 > 0), _min_eig_unit3(Gn), 0.0)
+            q0, q1, q2 = np.sqrt(g00), np.sqrt(np.maximum(g11, 0)), np.sqrt(np.maximum(g22, 0))
+            lam = _min_eig_corr(g01 / (q0 * q1), g02 / (q0 * q2), g12 / (q1 * q2))
+        moving = (nzcum[lo:hi] - nzcum[s]) > 0
+        lam = np.where(moving & (q2 > 0) & (q1 > 0), lam, 0.0)
         lam = np.maximum(np.nan_to_num(lam, nan=0.0), 0.0)
-        res["ex"][e] = lam
+        lam_all[lo:hi] = lam
         ok = (nw >= need) & (lam >= thr) & moving
-        # solve
-        tle = tl[e]
-        i1e = i1[e]
-        i2e = i2[e]
+        ok_all[lo:hi] = ok
+        tle = tl[lo:hi]
+        i1e = i1[lo:hi]
+        i2e = i2[lo:hi]
+        Yk = Y0[k]
         with np.errstate(invalid="ignore", divide="ignore"):
             dof = np.where(nw > 3, nw - 3, np.nan)
             if method == "unbiased":
@@ -1142,17 +1169,10 @@ def sliding_fit(
                     S[0], S[1], S[2], S[4], S[5], S[7], S[3], S[6], S[8]
                 )
                 rss = S[9] - (c0_ * S[3] + c1_ * S[6] + beta * S[8])
-                xd = c0_ + c1_ * tle + beta * i2e + Y0[k]
+                xd = c0_ + c1_ * tle + beta * i2e + Yk
                 vd = c1_ + beta * i1e
                 sb = np.sqrt(np.maximum(rss, 0.0) / dof * inv22)
-                res["b"][e] = beta
-                res["db"][e] = 1.0 / beta
-                res["xd"][e] = xd
-                res["vd"][e] = vd
-                res["xb"][e] = xd / beta
-                res["vb"][e] = vd / beta
-                res["sb"][e] = sb
-                res["sdb"][e] = sb / beta**2
+                vals = (beta, 1.0 / beta, xd, vd, xd / beta, vd / beta, sb, sb / beta**2)
             else:
                 # regress I2 on [1, t, phi]
                 k0, k1, delta, inv22 = _chol3_solve(
@@ -1160,27 +1180,31 @@ def sliding_fit(
                 )
                 rss = S[7] - (k0 * S[2] + k1 * S[5] + delta * S[8])
                 q1v = i1e - k1
-                q0v = delta * Y0[k] + q1v * tle + i2e - i1e * tle - k0
+                q0v = delta * Yk + q1v * tle + i2e - i1e * tle - k0
                 sdl = np.sqrt(np.maximum(rss, 0.0) / dof * inv22)
-                res["db"][e] = delta
-                res["b"][e] = 1.0 / delta
-                res["xb"][e] = q0v
-                res["vb"][e] = q1v
-                res["xd"][e] = q0v / delta
-                res["vd"][e] = q1v / delta
-                res["sdb"][e] = sdl
-                res["sb"][e] = sdl / delta**2
-        for key in ("b", "db", "xd", "vd", "xb", "vb", "sb", "sdb"):
-            res[key][e] = np.where(ok, res[key][e], np.nan)
-        res_b[e] = ok
-    valid = np.zeros(n_all, dtype=bool)
-    valid[keep] = res_b == 1.0
-    for key in out:
-        out[key][keep] = res[key]
-    nfr = np.zeros(n_all, dtype=np.int64)
-    nfr[keep] = n_w
-    wst = np.full(n_all, -1, dtype=np.int64)
-    wst[keep] = keep[s_idx]
+                vals = (1.0 / delta, delta, q0v / delta, q1v / delta, q0v, q1v, sdl / delta**2, sdl)
+        for key, v in zip(keys, vals, strict=True):
+            res[key][lo:hi] = np.where(ok, v, np.nan)
+    if keep.size == n_all:
+        out = res
+        valid = ok_all
+        ex = lam_all
+        nfr = n_w.astype(np.int64)
+        wst = s_idx.astype(np.int64)
+    else:
+        out = {}
+        for key in keys:
+            full = np.full(n_all, np.nan)
+            full[keep] = res[key]
+            out[key] = full
+        valid = np.zeros(n_all, dtype=bool)
+        valid[keep] = ok_all
+        ex = np.full(n_all, np.nan)
+        ex[keep] = lam_all
+        nfr = np.zeros(n_all, dtype=np.int64)
+        nfr[keep] = n_w
+        wst = np.full(n_all, -1, dtype=np.int64)
+        wst[keep] = keep[s_idx]
     return SlidingFit(
         t=t_all,
         b_over_d=out["b"],
@@ -1191,7 +1215,7 @@ def sliding_fit(
         v_over_b=out["vb"],
         b_over_d_std=out["sb"],
         d_over_b_std=out["sdb"],
-        excitation=out["ex"],
+        excitation=ex,
         n_frames=nfr,
         window_start=wst,
         valid=valid,
