@@ -48,13 +48,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Literal, TypeVar
+from operator import add as _add
+from operator import sub as _sub
+from typing import Literal
 
 import numpy as np
 
 from evrctl.exceptions import ArgumentError, NonFiniteError, NonIncreasingTimeError
 from evrctl.identification.embodied import (
-    _FIELDS,
     WINDOW_RTOL,
     EmbodiedEstimate,
     EstimateStd,
@@ -67,7 +68,6 @@ from evrctl.identification.excitation import (
 
 __all__ = ["SlidingWindowEstimator"]
 
-_T = TypeVar("_T")
 
 _NAN = float("nan")
 _ZERO10 = (0.0,) * 10
@@ -83,19 +83,6 @@ def _bil(
         + a[1] * (i[1] * b0 + i[3] * b1 + i[4] * b2)
         + a[2] * (i[2] * b0 + i[4] * b1 + i[5] * b2)
     )
-
-
-def _fast(cls: type[_T], fields: dict[str, object]) -> _T:
-    """Build a frozen dataclass without its generated ``__init__`` (hot path).
-
-    The generated ``__init__`` of a frozen dataclass sets every field through
-    ``object.__setattr__``; for the per-frame estimate that is a noticeable share of the
-    cost. ``fields`` must name every field (the classes used here have no
-    ``__post_init__``).
-    """
-    obj = object.__new__(cls)
-    obj.__dict__.update(fields)
-    return obj
 
 
 def _min_eig_unit3(a: float, b: float, c: float) -> tuple[float, float]:
@@ -155,6 +142,65 @@ def _chol3(
     i12 = (m21 * m22) / (d1 * d2)
     i22 = (m22 * m22) / (d2 * d2)
     return (x0 / d0, x1 / d1, x2 / d2), (i00, i01, i02, i11, i12, i22)
+
+
+def _materialise(
+    unbiased: bool,
+    s_nat: float,
+    X_nat: float,
+    V_nat: float,
+    s2: float,
+    inv: tuple[float, ...],
+    Mrows: tuple[tuple[float, float, float], ...],
+    ex: tuple[float, float, float, float, float, float, int, float],
+) -> tuple[EstimateStd, ExcitationReport, np.ndarray]:
+    """The uncertainty, excitation report and covariance of a streaming estimate."""
+    r_s, r_x, r_v = Mrows
+    c00, c01, c02 = s2 * _bil(r_s, r_s, inv), s2 * _bil(r_s, r_x, inv), s2 * _bil(r_s, r_v, inv)
+    c11, c12, c22 = s2 * _bil(r_x, r_x, inv), s2 * _bil(r_x, r_v, inv), s2 * _bil(r_v, r_v, inv)
+    cov = np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]])
+
+    def sq(v: float) -> float:
+        return math.sqrt(v) if v >= 0 else _NAN
+
+    def rsd(val: float, var: float, cvs: float) -> float:
+        return sq(var / s_nat**2 - 2 * val * cvs / s_nat**3 + val * val * c00 / s_nat**4)
+
+    sd_s = sq(c00)
+    sd_inv = sd_s / (s_nat * s_nat)
+    sd_Xr, sd_Vr = rsd(X_nat, c11, c01), rsd(V_nat, c22, c02)
+    sd_X, sd_V = sq(c11), sq(c22)
+    if unbiased:
+        std = EstimateStd(sd_s, sd_inv, sd_X, sd_V, sd_Xr, sd_Vr)
+    else:
+        std = EstimateStd(sd_inv, sd_s, sd_Xr, sd_Vr, sd_X, sd_V)
+    a, b, c, lam, lmax, thr, n, t0 = ex
+    rep = ExcitationReport(
+        gram=np.array([[1.0, a, b], [a, 1.0, c], [b, c, 1.0]]),
+        min_eigenvalue=lam,
+        condition_number=lmax / lam if lam > 0 else math.inf,
+        threshold=thr,
+        ok=True,
+        n_samples=n,
+        min_samples=4,
+        t0=t0,
+    )
+    return std, rep, cov
+
+
+class _StreamingEstimate(EmbodiedEstimate):
+    """An :class:`EmbodiedEstimate` whose ``std``, ``excitation`` and ``covariance`` are
+    computed on first access (a control loop that only reads the state pays nothing for
+    them). It is an ``EmbodiedEstimate`` in every other respect."""
+
+    def __getattr__(self, name: str) -> object:
+        if name in ("std", "excitation", "covariance"):
+            d = self.__dict__
+            lazy = d.pop("_lazy", None)
+            if lazy is not None:
+                d["std"], d["excitation"], d["covariance"] = _materialise(*lazy)
+                return d[name]
+        raise AttributeError(name)
 
 
 class SlidingWindowEstimator:
@@ -270,6 +316,7 @@ class SlidingWindowEstimator:
         self._dirty = True
         self.n_frames = 0
         self.n_controls = 0
+        self._need: int | None = None
 
     # ------------------------------------------------------------------ input
     def add_control(self, t: float, u: float) -> None:
@@ -534,20 +581,24 @@ class SlidingWindowEstimator:
         c = self._ccum[-1]
         if ps < npv:
             p = self._psuf[ps]
-            S = [c[q] + p[q] for q in range(10)]
+            S = list(map(_add, c, p))
             first = prev[ps]
         else:
             if cs > 0:
                 o = self._ccum[cs - 1]
-                S = [c[q] - o[q] for q in range(10)]
+                S = list(map(_sub, c, o))
             else:
                 S = list(c)
             first = cur[cs]
-        n = round(S[0])
-        rate = self.rate
-        need = 4
-        if math.isfinite(rate):
-            need = max(math.ceil(self.min_sample_ratio * self.window * rate - 1e-9), 4)
+        n = int(S[0] + 0.5)
+        need = self._need
+        if need is None:
+            rate = self.rate
+            need = 4
+            if math.isfinite(rate):
+                need = max(math.ceil(self.min_sample_ratio * self.window * rate - 1e-9), 4)
+            if self.expected_rate is not None or len(self._intervals) >= 64:
+                self._need = need
         dq = self._dropped
         while dq and dq[0] <= thr:
             dq.popleft()
@@ -602,27 +653,12 @@ class SlidingWindowEstimator:
             q2 = math.sqrt(g22)
             a, b, cc = g10 / (q0 * q1), g20 / (q0 * q2), g21 / (q1 * q2)
             lam, lmax = _min_eig_unit3(a, b, cc)
-            gram = np.array([[1.0, a, b], [a, 1.0, cc], [b, cc, 1.0]])
         else:
-            gram = np.zeros((3, 3))
+            a = b = cc = 0.0
         lam = max(lam, 0.0)
         ok = moving and lam >= self.threshold
         if not ok:
             return None
-        rep = _fast(
-            ExcitationReport,
-            {
-                "gram": gram,
-                "min_eigenvalue": lam,
-                "condition_number": lmax / lam if lam > 0 else math.inf,
-                "threshold": self.threshold,
-                "ok": True,
-                "n_samples": n,
-                "min_samples": 4,
-                "t0": mrec[0],
-                "reason": "",
-            },
-        )
         last = cur[-1]
         tle, i1e, i2e = last[1], last[2], last[3]
         dof = n - 3
@@ -657,43 +693,22 @@ class SlidingWindowEstimator:
             s_nat = delta
             X_nat, V_nat = q0, q1
             rss_phi = rss / (delta * delta)
-        s2 = rss / dof if dof > 0 else _NAN
-        r_s, r_x, r_v = Mrows
-        cov = [
-            [s2 * _bil(r_s, r_s, inv), s2 * _bil(r_s, r_x, inv), s2 * _bil(r_s, r_v, inv)],
-            [0.0, s2 * _bil(r_x, r_x, inv), s2 * _bil(r_x, r_v, inv)],
-            [0.0, 0.0, s2 * _bil(r_v, r_v, inv)],
-        ]
-        cov[1][0] = cov[0][1]
-        cov[2][0] = cov[0][2]
-        cov[2][1] = cov[1][2]
-        vs, vx, vv = cov[0][0], cov[1][1], cov[2][2]
-        sd_s = math.sqrt(vs) if vs >= 0 else _NAN
-        sd_inv = sd_s / (s_nat * s_nat)
-
-        def rsd(val: float, var: float, cvs: float) -> float:
-            v = var / s_nat**2 - 2 * val * cvs / s_nat**3 + val * val * vs / s_nat**4
-            return math.sqrt(v) if v >= 0 else _NAN
-
-        sd_Xr = rsd(X_nat, vx, cov[1][0])
-        sd_Vr = rsd(V_nat, vv, cov[2][0])
-        sd_X = math.sqrt(vx) if vx >= 0 else _NAN
-        sd_V = math.sqrt(vv) if vv >= 0 else _NAN
         sst = s33 - s03 * s03 / s00
         fitp = 100.0 * (1.0 - math.sqrt(rss_phi / sst)) if sst > 0 else _NAN
         if self.method == "unbiased":
-            sds = (sd_s, sd_inv, sd_X, sd_V, sd_Xr, sd_Vr)
             vals = (s_nat, 1.0 / s_nat, X_nat, V_nat, X_nat / s_nat, V_nat / s_nat)
         else:
-            sds = (sd_inv, sd_s, sd_Xr, sd_Vr, sd_X, sd_V)
             vals = (1.0 / s_nat, s_nat, X_nat / s_nat, V_nat / s_nat, X_nat, V_nat)
-        std = _fast(EstimateStd, dict(zip(_FIELDS, sds, strict=True)))
-        fields: dict[str, object] = dict(zip(_FIELDS, vals, strict=True))
-        fields.update(
+        est = object.__new__(_StreamingEstimate)  # hot path: skip the frozen __init__
+        est.__dict__.update(
+            b_over_d=vals[0],
+            d_over_b=vals[1],
+            x0_over_d=vals[2],
+            v0_over_d=vals[3],
+            x0_over_b=vals[4],
+            v0_over_b=vals[5],
             t_ref=t_e,
             method=self.method,
-            std=std,
-            excitation=rep,
             residual_rms=math.sqrt(rss_phi / n),
             fit_percent=fitp,
             n_samples=n,
@@ -702,13 +717,21 @@ class SlidingWindowEstimator:
             t_start=first[0],
             t_end=t_e,
             hold=self.hold,
-            covariance=np.array(cov),
             _t_u=None,
             _u=None,
             _t=None,
             _phi=None,
+            _lazy=(
+                self.method == "unbiased",
+                s_nat,
+                X_nat,
+                V_nat,
+                rss / dof if dof > 0 else _NAN,
+                inv,
+                Mrows,
+                (a, b, cc, lam, lmax, self.threshold, n, mrec[0]),
+            ),
         )
-        est = _fast(EmbodiedEstimate, fields)
         self._cache = est
         return est
 
