@@ -11,7 +11,15 @@ from evrctl.identification.embodied import (
     sliding_fit,
 )
 from evrctl.identification.excitation import ExcitationReport, excitation, excitation_signal
-from evrctl.identification.impulse import ImpulseEstimate, ImpulseStd, fit_impulse_response
+from evrctl.identification.impulse import (
+    ImpulseEstimate,
+    ImpulseExcitationReport,
+    ImpulseStd,
+    default_jump_basis,
+    fit_impulse_response,
+    impulse_excitation,
+    multisine_excitation,
+)
 from evrctl.identification.streaming import SlidingWindowEstimator
 
 __all__ = [
@@ -19,13 +27,17 @@ __all__ = [
     "EstimateStd",
     "ExcitationReport",
     "ImpulseEstimate",
+    "ImpulseExcitationReport",
     "ImpulseStd",
     "SlidingFit",
     "SlidingWindowEstimator",
+    "default_jump_basis",
     "excitation",
     "excitation_signal",
     "fit_biased",
     "fit_impulse_response",
     "fit_unbiased",
+    "impulse_excitation",
+    "multisine_excitation",
     "sliding_fit",
 ]

@@ -66,12 +66,18 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from evrctl.exceptions import ArgumentError, EstimationError, ExcitationError
+from evrctl.exceptions import ArgumentError, ExcitationError
+from evrctl.identification._impulse_excitation import (
+    ImpulseExcitationReport,
+    impulse_excitation,
+    multisine_excitation,
+)
 from evrctl.identification._impulse_solvers import (
     basis_design,
     basis_fit,
     first_order_fit,
 )
+from evrctl.identification._impulse_uncertainty import _derived, _quantiser
 from evrctl.identification.signals import drop_nonfinite, validate_samples
 from evrctl.models import (
     ConvolutionModel,
@@ -83,9 +89,12 @@ from evrctl.models import (
 
 __all__ = [
     "ImpulseEstimate",
+    "ImpulseExcitationReport",
     "ImpulseStd",
     "default_jump_basis",
     "fit_impulse_response",
+    "impulse_excitation",
+    "multisine_excitation",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -396,151 +405,6 @@ class ImpulseEstimate:
 
 
 # ------------------------------------------------------------------------ estimation
-
-
-_N_HARMONICS = 64
-
-
-class _Quantisation:
-    """Variance added by structured pixel quantisation (random quantisation phase).
-
-    A quantised measurement ``round(p + Δ) - Δ`` has the error ``e_t = saw(p_t + Δ)``, a
-    deterministic function of the true position: correlated with the regressors and not
-    visible in the residuals. For a phase ``Δ`` uniform on ``[0, 1)`` (in quanta) the
-    errors have covariance ``q² R(p_t - p_s)``, ``R(δ) = 1/12 - {δ}(1 - {δ})/2``. The
-    white part (``1/12`` on the diagonal) is already in the residual variance; the
-    correlated excess is added here through the estimator's influence rows ``k``:
-    ``q² max(0, k' (R - I/12) k)``, evaluated in O(N) per quantity from the Fourier
-    series of ``R`` (64 harmonics), with ``p_t`` the model's prediction.
-    """
-
-    def __init__(self, q: float, predicted: FloatArray, influence: FloatArray) -> None:
-        # R(δ) = Σ_{m>=1} cos(2π m δ) / (2 π² m²): k'Rk = Σ_m |Σ_t k_t e^{2πi m p_t}|² / (2π²m²)
-        m = np.arange(1, _N_HARMONICS + 1, dtype=np.float64)
-        self.weights = 1.0 / (2.0 * np.pi**2 * m**2)
-        self.white = float(self.weights.sum())  # ≈ 1/12, the diagonal of R
-        ang = 2.0 * np.pi * (predicted / q)
-        z = np.exp(1j * ang)
-        zm = np.cumprod(np.broadcast_to(z, (m.size, z.size)), axis=0)  # z^m, (M, N)
-        self._zr = np.ascontiguousarray(zm.real)
-        self._zi = np.ascontiguousarray(zm.imag)
-        self.q = q
-        infl = np.ascontiguousarray(influence)
-        # project once: every requested variance is then a small quadratic form
-        self._fr = self._zr @ infl
-        self._fi = self._zi @ infl
-        self._gram = infl.T @ infl
-
-    def quad(self, k: FloatArray) -> float:
-        """``q² max(0, k' (R - I/12) k)`` for an influence vector ``k`` over the frames."""
-        fr = self._zr @ k
-        fi = self._zi @ k
-        corr = float(self.weights @ (fr * fr + fi * fi)) - self.white * float(k @ k)
-        return self.q**2 * max(0.0, corr)
-
-    def variance(self, grad: FloatArray) -> float:
-        """Quantisation variance of the linear functional ``grad`` of the parameters."""
-        fr = self._fr @ grad
-        fi = self._fi @ grad
-        corr = float(self.weights @ (fr * fr + fi * fi)) - self.white * float(
-            grad @ self._gram @ grad
-        )
-        return self.q**2 * max(0.0, corr)
-
-
-def _detect_quantum(y: FloatArray) -> float | None:
-    """Common quantum of the measurement values (pixel lattice), or ``None``."""
-    v = np.unique(y)
-    if v.size < 3 or v.size > 0.5 * y.size:
-        return None
-    d = np.diff(v)
-    q = float(d.min())
-    if not q > 0:
-        return None
-    ratio = d / q
-    if np.all(np.abs(ratio - np.round(ratio)) < 1e-4):
-        return q
-    return None
-
-
-def _quantiser(
-    quantization: float | str | None, y: FloatArray, predicted: FloatArray, influence: FloatArray
-) -> _Quantisation | None:
-    if quantization is None:
-        return None
-    if isinstance(quantization, str):
-        if quantization != "auto":
-            raise ArgumentError(
-                "quantization", None, f"quantization must be a float, 'auto' or None, got "
-                f"{quantization!r}"
-            )
-        q = _detect_quantum(y)
-    else:
-        q = float(quantization)
-        if not (np.isfinite(q) and q > 0):
-            raise ArgumentError("quantization", None, f"quantization must be > 0, got {q!r}")
-    return None if q is None else _Quantisation(q, predicted, influence)
-
-
-def _delta(
-    grad: FloatArray, cov: FloatArray, quant: _Quantisation | None = None
-) -> float:
-    var = max(float(grad @ cov @ grad), 0.0)
-    if quant is not None:
-        var += quant.variance(grad)
-    return float(np.sqrt(var))
-
-
-def _derived(
-    theta: FloatArray,
-    cov: FloatArray,
-    names: tuple[str, ...],
-    W: FloatArray,
-    u_bar: FloatArray,
-    ref: int,
-    quant: _Quantisation | None = None,
-) -> dict[str, float]:
-    """Embodied quantities and their delta-method std for one output.
-
-    ``theta`` (p,) linear parameters, ``cov`` (p, p) their covariance (marginal over
-    ``tau`` where applicable), ``W`` (n_in, p) the DC-gain functionals.
-    """
-    p = theta.size
-
-    def e(name: str) -> FloatArray:
-        v = np.zeros(p)
-        if name in names:
-            v[names.index(name)] = 1.0
-        return v
-
-    dc = W @ theta
-    D = float(dc[ref])
-    if not D > 0.0:
-        raise EstimationError(
-            f"the DC gain of G/d for input {ref} is {D:.3g} <= 0: every coefficient was driven "
-            "to zero or negative, so no positive distance exists (hint: phi must increase in "
-            "the direction in which positive u accelerates the camera; flip the sign of phi "
-            "or of u, e.g. image rows grow downwards)",
-            status="nonpositive_dc_gain",
-        )
-    q = float(e("gravity") @ theta)
-    v = float(e("velocity") @ theta)
-    o = float(e("offset") @ theta)
-    gd = q + float(u_bar @ dc) if "gravity" in names else 0.0
-    grav = gd / D
-    g_grad = (e("gravity") + u_bar @ W) / D - grav * W[ref] / D if "gravity" in names else e("x")
-    return {
-        "dc": D,
-        "dc_std": _delta(W[ref], cov, quant),
-        "distance": 1.0 / D,
-        "distance_std": _delta(-W[ref] / D**2, cov, quant),
-        "gravity": grav,
-        "gravity_std": _delta(g_grad, cov, quant),
-        "v0": v / D,
-        "v0_std": _delta(e("velocity") / D - (v / D) * W[ref] / D, cov, quant),
-        "offset": o / D,
-        "offset_std": _delta(e("offset") / D - (o / D) * W[ref] / D, cov, quant),
-    }
 
 
 def _impulse_grid(basis: ExponentialBasis | FIRBasis) -> FloatArray:

@@ -483,3 +483,49 @@ def test_multisine_regularised_basis_within_one_percent(kernel: str) -> None:
     weak = fit_impulse_response(t_f, camera(x_f, offset=0.1), u, t_u, model="basis",
                                 check=False)
     assert weak.std.distance / weak.distance > 1.0
+
+
+# -------------------------------------------------------------------------- excitation
+
+
+def test_excitation_prediction_matches_noise_spread() -> None:
+    from evrctl.identification.impulse import impulse_excitation
+
+    t_f, x_f, t_u, u, b = _loop()
+    f = 99.5  # focal length of the 200 px camera
+    noise_px = 1.0
+    rep = impulse_excitation(t_f, u, t_u, noise_std=noise_px / f, distance=3.0 / b)
+    assert rep.ok and rep.model == "first_order"
+    assert rep.dominant_frequencies[0] == pytest.approx(1.0, abs=0.1)
+    est = [
+        fit_impulse_response(t_f, x_f / 3.0 + np.random.default_rng(s).normal(0, noise_px / f,
+                                                                             x_f.size),
+                             u, t_u, quantization=None).distance
+        for s in range(30)
+    ]
+    spread = float(np.std(est)) / (3.0 / b)
+    assert rep.relative_std_distance == pytest.approx(spread, rel=0.4)
+
+
+def test_excitation_basis_sine_vs_multisine() -> None:
+    from evrctl.identification.impulse import impulse_excitation, multisine_excitation
+
+    t_f, _x_f, t_u, u, _b = _loop()
+    noise = 1.0 / (99.5 * np.sqrt(12.0))  # whole-pixel quantisation
+    sine = impulse_excitation(t_f, u, t_u, noise_std=noise, distance=15.0, model="basis")
+    assert not sine.ok and sine.relative_std_distance > 1.0
+    with pytest.raises(ExcitationError, match="relative std"):
+        sine.raise_if_not_ok()
+    t_m, _, tu_m, u_m, _ = _multisine_loop()
+    multi = impulse_excitation(t_m, u_m, tu_m, noise_std=noise, distance=15.0, model="basis")
+    # the multisine helps, but 50 collinear exponentials stay ill-conditioned without a
+    # kernel prior (see test_multisine_regularised_basis_within_one_percent)
+    assert multi.relative_std_distance < 0.5 * sine.relative_std_distance
+    assert not multi.ok
+    assert multi.low_frequency_power > sine.low_frequency_power
+    assert 0.3 in np.round(multi.dominant_frequencies, 2)
+    sp = multisine_excitation(t_u, amplitude=STROKE / 8)
+    assert np.abs(sp).max() == pytest.approx(STROKE / 8)
+    np.testing.assert_allclose(sp, _multisine(t_u), atol=1e-12)
+    assert "predicted relative std" in multi.summary()
+    assert multi.to_dict()["model"] == "basis"
