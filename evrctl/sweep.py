@@ -383,9 +383,50 @@ def _clear_cell(cell: Cell) -> dict[str, Any]:
     }
 
 
+class _TrajectoryRecorder:
+    """A plant proxy that records the true body position (evaluation only).
+
+    The task sees the plant unchanged (every attribute is delegated); the sweep, which is
+    the evaluator, keeps ``(t, x, z)`` of the body every 10 ms for the trajectory figure.
+    """
+
+    def __init__(self, plant: Any) -> None:
+        self._plant = plant
+        self.samples: list[tuple[float, float, float]] = []
+        self._next = 0.0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._plant, name)
+
+    def _record(self, obs: Any) -> Any:
+        if obs.t >= self._next:
+            pos = obs.truth.get("body_position")
+            if pos is not None:
+                self.samples.append((float(obs.t), float(pos[0]), float(pos[2])))
+            self._next = obs.t + 0.01
+        return obs
+
+    def reset(self, seed: int | None = None) -> Any:
+        self.samples.clear()
+        self._next = 0.0
+        return self._record(self._plant.reset(seed=seed))
+
+    def step(self, u: Any) -> Any:
+        return self._record(self._plant.step(u))
+
+    def step_many(self, u: Any, n: int) -> Any:
+        return self._record(self._plant.step_many(u, n))
+
+    def __enter__(self) -> _TrajectoryRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._plant.close()
+
+
 def _jump_cell(cell: Cell) -> dict[str, Any]:
     from evrctl.hardware.mujoco_jumper import MujocoJumper
-    from evrctl.tasks.jump import jump
+    from evrctl.tasks.jump import evaluate_jump, jump
 
     plant_kw, task_kw = _split("jump", cell.params)
     distance = float(plant_kw.get("distance", 3.0))
@@ -393,49 +434,37 @@ def _jump_cell(cell: Cell) -> dict[str, Any]:
     gain = float(plant_kw.get("gain", 1.0))
     body_mass = float(plant_kw.get("body_mass", 10.0))
     b = 2.0 * gain / body_mass
-    with MujocoJumper(seed=cell.seed, **plant_kw) as plant:
-        res = jump(plant, seed=cell.seed, **task_kw)
+    with _TrajectoryRecorder(MujocoJumper(seed=cell.seed, **plant_kw)) as plant:
+        res = evaluate_jump(jump(plant, seed=cell.seed, **task_kw))
+        samples = list(plant.samples)
+    est = res.estimate
+    out = res.outcome
     row: dict[str, Any] = {
         "status": res.status,
-        "distance_est": _f(getattr(res, "distance", float("nan"))),
-        "distance_std": _f(getattr(res, "distance_std", float("nan"))),
+        "distance_est": _f(est.distance) if est is not None else float("nan"),
+        "distance_std": _f(est.std.distance) if est is not None else float("nan"),
         "distance_true": distance / b,
-        "gravity_est": _f(getattr(res, "gravity", float("nan"))),
-        "gravity_std": _f(getattr(res, "gravity_std", float("nan"))),
+        "gravity_est": _f(est.gravity) if est is not None else float("nan"),
+        "gravity_std": _f(est.std.gravity) if est is not None else float("nan"),
         "gravity_true": gravity / b,
+        "tau_est": _f(est.tau) if est is not None and est.tau is not None else float("nan"),
     }
     row["distance_error_pct"] = _rel_err(row["distance_est"], row["distance_true"])
     row["gravity_error_pct"] = _rel_err(row["gravity_est"], row["gravity_true"])
-    landing = getattr(res, "landing", None)
-    row["landing_position"] = _f(getattr(landing, "position", float("nan")))
-    row["aim_error_pct"] = _f(getattr(landing, "aim_error", float("nan")))
-    row["success"] = bool(getattr(landing, "success", getattr(res, "success", False)))
-    traj = _trajectory(res)
-    if traj is not None:
-        row["_trajectory"] = traj
+    landing = out.landing_position if out is not None else None
+    row["landing_x"] = _f(landing[0]) if landing is not None else float("nan")
+    row["aim_error_pct"] = (100.0 * _f(out.aim_error) if out is not None
+                            and out.aim_error is not None else float("nan"))
+    row["landed"] = bool(out.landed) if out is not None else False
+    row["success"] = bool(out.success) if out is not None else False
+    launch = [ph.t_start for ph in res.phases if any(
+        k in ph.name for k in ("jump", "launch", "push", "flight"))]
+    t_from = (launch[-1] - 0.3) if launch else (samples[-1][0] - 3.0 if samples else 0.0)
+    kept = [s for s in samples if s[0] >= t_from]
+    if kept:
+        row["_trajectory"] = {"t": [s[0] for s in kept], "x": [s[1] for s in kept],
+                              "z": [s[2] for s in kept]}
     return row
-
-
-def _trajectory(res: Any) -> dict[str, list[float]] | None:
-    """A decimated body trajectory ``{"t", "x", "z"}`` from a jump result, if recorded."""
-    tl = getattr(res, "flight", None) or getattr(res, "timeline", None)
-    if tl is None:
-        return None
-    t = getattr(tl, "t", None)
-    pos = getattr(tl, "body_position", None)
-    if pos is None:
-        pos = getattr(tl, "position", None)
-    if t is None or pos is None:
-        return None
-    import numpy as np
-
-    t = np.asarray(t, dtype=float)
-    pos = np.asarray(pos, dtype=float)
-    if pos.ndim != 2 or pos.shape[0] != t.size or pos.shape[1] < 3:
-        return None
-    step = max(1, t.size // 400)
-    return {"t": t[::step].tolist(), "x": pos[::step, 0].tolist(),
-            "z": pos[::step, 2].tolist()}
 
 
 _RUNNERS: dict[str, Callable[[Cell], dict[str, Any]]] = {
@@ -466,9 +495,12 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    from evrctl._blas import single_threaded_blas
+
     start = time.perf_counter()
     try:
-        result = _RUNNERS[cell.task](cell)
+        with single_threaded_blas():  # the same numbers in every process (see _blas)
+            result = _RUNNERS[cell.task](cell)
     except (EvrError, ValueError, RuntimeError) as exc:
         result = {"status": "exception", "message": f"{type(exc).__name__}: {exc}"}
     row = {"key": cell.key, "task": cell.task, "trial": cell.trial, "seed": cell.seed,
@@ -600,10 +632,12 @@ class SweepResult:
         >>> print(res.summary().splitlines()[0])  # doctest: +ELLIPSIS
         sweep touch: 1 cells (1 computed, 0 reused) in ... s on inline
         """
-        ok = sum(1 for r in self.rows if r.get("status") == "ok")
+        counts: dict[str, int] = {}
+        for r in self.rows:
+            counts[str(r.get("status"))] = counts.get(str(r.get("status")), 0) + 1
         lines = [f"sweep {self.task}: {len(self.cells)} cells ({self.computed} computed, "
                  f"{self.reused} reused) in {self.elapsed:.1f} s on {self.backend}",
-                 f"  status ok: {ok} of {len(self.rows)}",
+                 "  status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
                  f"  results: {self.csv_path}"]
         lines += [f"  wrote {p}" for p in self.files if p != self.csv_path]
         return "\n".join(lines)

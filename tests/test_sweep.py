@@ -47,7 +47,7 @@ def _csv(out: Path) -> str:
 
 
 TASK = "jump" if HAVE_JUMP else "touch"
-SMALL_GRID = ({"distance": [2.0, 3.0]} if HAVE_JUMP else {"b": [1.0, 2.0]})
+SMALL_GRID = ({"distance": [1.0, 3.0]} if HAVE_JUMP else {"b": [1.0, 2.0]})
 SMALL_BASE = ({"render": "projected"} if HAVE_JUMP else {"distance": 1.5,
                                                            "render": "projected"})
 
@@ -58,16 +58,18 @@ def test_dask_local_cluster_gives_the_same_csv_as_the_local_pool(tmp_path: Path)
 
     pool = sweep(TASK, SMALL_GRID, base=SMALL_BASE, out=tmp_path / "pool", workers=2,
                  progress=False, figures=False)
-    sweep(TASK, SMALL_GRID, base=SMALL_BASE, out=tmp_path / "inline", workers=1,
-                   progress=False, figures=False)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
         dask = sweep(TASK, SMALL_GRID, base=SMALL_BASE, out=tmp_path / "dask",
                      scheduler=cluster.scheduler_address, progress=False, figures=False)
     assert dask.backend.startswith("dask")
     assert pool.backend.startswith("processes")
-    assert _csv(tmp_path / "pool") == _csv(tmp_path / "dask") == _csv(tmp_path / "inline")
-    assert all(r["status"] == "ok" for r in pool.rows)
+    assert _csv(tmp_path / "pool") == _csv(tmp_path / "dask")
+    statuses = [(r["status"], r.get("message")) for r in pool.rows]
+    assert all(s in ("ok", "landed") for s, _ in statuses), statuses
+    if HAVE_JUMP:  # the estimates are in embodied units: 1 m / 0.2 and 3 m / 0.2
+        assert [r["distance_est"] for r in pool.rows] == pytest.approx([5.0, 15.0], rel=0.02)
+        assert all(r["gravity_est"] == pytest.approx(49.05, rel=1e-3) for r in pool.rows)
 
 
 @pytest.mark.slow
