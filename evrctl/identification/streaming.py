@@ -108,7 +108,7 @@ def _chol3(
     b1: float,
     b2: float,
 ) -> tuple[tuple[float, float, float], tuple[float, ...]] | None:
-    """Solve a SPD 3x3 system by unit-diagonal-scaled Cholesky; x and the full inverse."""
+    """Solve a SPD 3x3 system by unit-diagonal-scaled Cholesky; x and the factors."""
     if a00 <= 0.0 or a11 <= 0.0 or a22 <= 0.0:
         return None
     d0, d1, d2 = math.sqrt(a00), math.sqrt(a11), math.sqrt(a22)
@@ -129,6 +129,12 @@ def _chol3(
     x2 = z2 / l22
     x1 = (z1 - l21 * x2) / l11
     x0 = z0 - l10 * x1 - l20 * x2
+    return (x0 / d0, x1 / d1, x2 / d2), (l10, l20, l11, l21, l22, d0, d1, d2)
+
+
+def _chol3_inverse(f: tuple[float, ...]) -> tuple[float, ...]:
+    """Inverse (i00, i01, i02, i11, i12, i22) from the factors returned by :func:`_chol3`."""
+    l10, l20, l11, l21, l22, d0, d1, d2 = f
     m11 = 1.0 / l11
     m22 = 1.0 / l22
     m10 = -l10 * m11
@@ -141,7 +147,7 @@ def _chol3(
     i11 = (m11 * m11 + m21 * m21) / (d1 * d1)
     i12 = (m21 * m22) / (d1 * d2)
     i22 = (m22 * m22) / (d2 * d2)
-    return (x0 / d0, x1 / d1, x2 / d2), (i00, i01, i02, i11, i12, i22)
+    return (i00, i01, i02, i11, i12, i22)
 
 
 def _materialise(
@@ -155,6 +161,7 @@ def _materialise(
     ex: tuple[float, float, float, float, float, float, int, float],
 ) -> tuple[EstimateStd, ExcitationReport, np.ndarray]:
     """The uncertainty, excitation report and covariance of a streaming estimate."""
+    inv = _chol3_inverse(inv)
     r_s, r_x, r_v = Mrows
     c00, c01, c02 = s2 * _bil(r_s, r_s, inv), s2 * _bil(r_s, r_x, inv), s2 * _bil(r_s, r_v, inv)
     c11, c12, c22 = s2 * _bil(r_x, r_x, inv), s2 * _bil(r_x, r_v, inv), s2 * _bil(r_v, r_v, inv)
