@@ -995,7 +995,8 @@ def sliding_fit(
     Its normal equations follow from the moments of ``g = [1, t, I_2, Phi_W]`` (``I_2`` the
     double integral of ``u`` from a block origin) by the change of basis
     ``∬_{t_e} u = I_2(t) - I_2(t_e) - I_1(t_e)(t - t_e)``: the frames are split into
-    blocks at least one window long, the command's local integrals between frames are
+    blocks of four times the longest window's frame count (a window then touches at most
+    two blocks), the command's local integrals between frames are
     computed exactly, the moments are accumulated *within* each block (cumulative sums
     re-centred at the block's first frame) and the part of a window lying in the previous
     block is carried into the current block's coordinates by the exact affine map between
