@@ -60,13 +60,15 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from evrctl.exceptions import ArgumentError, ExcitationError
+from evrctl.exceptions import ArgumentError, EstimationError, ExcitationError
 from evrctl.identification._impulse_excitation import (
     ImpulseExcitationReport,
     impulse_excitation,
@@ -407,6 +409,30 @@ class ImpulseEstimate:
 # ------------------------------------------------------------------------ estimation
 
 
+def _fit_percent(y: FloatArray, fitted: FloatArray, loss: NDArray[np.bool_]) -> float:
+    r = (y - fitted)[:, loss]
+    y_l = y[:, loss]
+    denom = float(np.linalg.norm(y_l - y_l.mean(axis=1, keepdims=True)))
+    return 100.0 * (1.0 - float(np.linalg.norm(r)) / denom) if denom > 0 else 0.0
+
+
+@contextmanager
+def _explain_fit(y: FloatArray, fitted: FloatArray, loss: NDArray[np.bool_]) -> Iterator[None]:
+    """Add the fit quality to a non-positive-DC-gain error (sign error or model mismatch)."""
+    try:
+        yield
+    except EstimationError as exc:
+        fp = _fit_percent(y, fitted, loss)
+        note = (
+            f"; the model explains only {fp:.1f} % of phi, so the data may violate the model "
+            "(contact, end of stroke, saturation, a lost target) rather than have the wrong "
+            "sign"
+            if fp < 90.0
+            else f"; the model explains {fp:.1f} % of phi"
+        )
+        raise EstimationError(str(exc) + note, status=exc.status, solver=exc.solver) from None
+
+
 def _impulse_grid(basis: ExponentialBasis | FIRBasis) -> FloatArray:
     if isinstance(basis, FIRBasis):
         return np.asarray(basis.lags if basis.n > 1 else np.array([0.0, basis.dt]))
@@ -614,11 +640,12 @@ def fit_impulse_response(
         derived = []
         quants = [_quantiser(quantization, yy[k], sol.fitted[k, loss], sol.influence[k, :, :p])
                   for k in range(n_out)]
-        for k in range(n_out):
-            blk = slice(k * p, (k + 1) * p)
-            derived.append(
-                _derived(sol.theta[k], sol.cov[blk, blk], names, W, u_bar, ref, quants[k])
-            )
+        with _explain_fit(yy, sol.fitted, loss):
+            for k in range(n_out):
+                blk = slice(k * p, (k + 1) * p)
+                derived.append(
+                    _derived(sol.theta[k], sol.cov[blk, blk], names, W, u_bar, ref, quants[k])
+                )
         tau: float | None = sol.tau
         tau_var = max(float(sol.cov[tau_idx, tau_idx]), 0.0)
         q0 = quants[0]
@@ -644,11 +671,12 @@ def fit_impulse_response(
         W = np.zeros((n_in, p))
         for j in range(n_in):
             W[j, n_poly + j * basis.n : n_poly + (j + 1) * basis.n] = basis.dc_gains()
-        derived = [
-            _derived(bsol.theta[k], bsol.cov[k], names, W, u_bar, ref,
-                     _quantiser(quantization, yy[k], bsol.fitted[k, loss], bsol.influence[k]))
-            for k in range(n_out)
-        ]
+        with _explain_fit(yy, bsol.fitted, loss):
+            derived = [
+                _derived(bsol.theta[k], bsol.cov[k], names, W, u_bar, ref,
+                         _quantiser(quantization, yy[k], bsol.fitted[k, loss], bsol.influence[k]))
+                for k in range(n_out)
+            ]
         tau, tau_std = None, None
         used_basis = basis
         raw_coef = bsol.theta[:, n_poly:].reshape(n_out, n_in, basis.n)
@@ -670,10 +698,7 @@ def fit_impulse_response(
                                              else bsol.theta[k]))] for k in range(n_out)])
     emb = raw_coef / dcs[:, ref][:, None, None]
     residuals = yy - fitted
-    r = residuals[:, loss]
-    y_l = yy[:, loss]
-    denom = float(np.linalg.norm(y_l - y_l.mean(axis=1, keepdims=True)))
-    fit_percent = 100.0 * (1.0 - float(np.linalg.norm(r)) / denom) if denom > 0 else 0.0
+    fit_percent = _fit_percent(yy, fitted, loss)
     grid = _impulse_grid(used_basis)
     conv = ConvolutionModel(used_basis, emb)
     vals = np.asarray(conv.impulse_response(grid), dtype=np.float64)
