@@ -344,6 +344,9 @@ def stroke_and_drop(rec: Recorder, phi_b: float, hover: float, *,
 
 
 # -------------------------------------------------------------------------- control
+_LEAD_ALPHA = 0.04
+
+
 class Tracker:
     """Embodied PID on ``y = phi * distance`` with feed-forward of the reference.
 
@@ -362,17 +365,21 @@ class Tracker:
         self.tau = tau
         self.frame_period = frame_period
         self.omega = omega
+        self.identified = False
         self.pid = self._make(omega)
         self.pid.reset(hover)
         self.u = hover
         self.t_prev: float | None = None
+        self._lead_x = hover
+        self._lead_y = hover
 
     def _make(self, omega: float) -> EmbodiedPID:
         # PD from the bandwidth (robust to a wrong scale: a PD on a double integrator is
         # stable for any lower gain) plus a slow integrator that trims the hover command
         pd = pid_from_bandwidth(omega, 1.0)
         wn = math.sqrt(pd.kp)
-        return EmbodiedPID(pd.kp, 0.4 * wn ** 3, pd.kd, derivative_filter=0.06,
+        tf = min(0.25, 0.12 / omega)  # longer filtering at low bandwidth (quantised phi)
+        return EmbodiedPID(pd.kp, 0.4 * wn ** 3, pd.kd, derivative_filter=tf,
                            derivative_on="error", output_limits=(0.0, 6.0 * self.hover))
 
     def retune(self, distance: float, hover: float, tau: float, omega: float) -> None:
@@ -381,18 +388,26 @@ class Tracker:
         self.tau = tau
         self.omega = omega
         self.hover = hover
+        self.identified = True
         u = self.u
         self.pid = self._make(omega)
         self.pid.reset(u)
         self.t_prev = None
+        self._lead_x = self._lead_y = u
 
     def command(self, t: float, y_phi: float, ref: tuple[float, float, float, float]) -> float:
         r, _rd, rdd, rddd = ref
         h = self.frame_period if self.t_prev is None else max(t - self.t_prev, 1e-6)
         self.t_prev = t
         d = self.distance
-        self.pid.feedforward = d * (rdd + self.tau * rddd)
-        self.u = float(self.pid.update(r * d, y_phi * d, h))
+        x = float(self.pid.update(r * d, y_phi * d, h))
+        # lead (tau s + 1)/(alpha s + 1) cancels the actuator lag (assumed 0.1 s until
+        # identified); the reference's acceleration and jerk are fed forward around it
+        a, tau = _LEAD_ALPHA, self.tau
+        y = (a * self._lead_y + (tau + h) * x - tau * self._lead_x) / (a + h)
+        self._lead_x, self._lead_y = x, y
+        ff = d * (rdd + tau * rddd)
+        self.u = min(max(y + ff, 0.0), 6.0 * self.hover)
         return self.u
 
 

@@ -705,30 +705,44 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
 
     # 2. stroke: climb at constant speed until phi stops rising --------------------
     rec.begin("stroke")
-    ctl = Tracker(rec, lf.distance, lf.hover, omega=2.0, tau=0.1, frame_period=fp)
+    # bandwidth in units of gravity: the demanded accelerations stay a fixed fraction of g
+    # whatever g, d or the actuator (sqrt(kappa / stroke) is the stroke's free-fall rate)
+    def bandwidth(kap: float, s: float, c: float) -> float:
+        return min(max(c * math.sqrt(kap / s), 0.4), 3.0)
+
+    ctl = Tracker(rec, lf.distance, lf.hover, omega=bandwidth(lf.kappa, 0.15, 0.35), tau=0.1,
+                  frame_period=fp)
     y0 = rec.f_phi[-1] - phi_b
     t_c = rec.t
-    best = {"y": y0, "t": rec.t}
+    hist: list[tuple[float, float]] = []
 
     def climb(t: float) -> tuple[float, float, float, float]:
         return y0 + v_c * (t - t_c), v_c, 0.0, 0.0
 
     def at_top(t: float, y: float) -> bool:
-        if y > best["y"] + 1e-9:
-            best["y"], best["t"] = y, t
-        r = climb(t)[0]
-        return t - best["t"] > 0.4 and r - y > 0.04 and y >= best["y"] - 0.004
+        # the reference runs away from a body that no longer rises (on average: it may
+        # bounce on the stop): the top of the stroke
+        hist.append((t, y))
+        if climb(t)[0] - y < 0.03 or t - t_c < 0.6 or y < y0 + 0.03:
+            return False
+        recent = [v for (tt, v) in hist if tt > t - 0.25]
+        before = [v for (tt, v) in hist if t - 0.5 < tt <= t - 0.25]
+        found[0] = bool(before) and float(np.median(recent)) <= float(np.median(before)) + 0.005
+        return found[0]
 
+    found = [False]
     track(rec, ctl, climb, 20.0, phi_b=phi_b, stop=at_top)
-    if not at_top(rec.t, rec.f_phi[-1] - phi_b):
+    if not found[0]:
         raise Abort("no top", "the top of the stroke was not found within 20 s")
-    _, p_top = rec.frames_between(rec.t - 0.2, rec.t)
-    stroke = float(np.median(p_top)) - phi_b
+    _, p_top = rec.frames_between(rec.t - 0.6, rec.t)
+    # pushed against its stop the body rests at the top (it may bounce off it): the most
+    # frequent reading of the last frames
+    vals, counts = np.unique(np.round(p_top, 5), return_counts=True)
+    stroke = float(vals[np.argmax(counts)]) - phi_b
     if not stroke > 0:
         raise Abort("no top", f"measured stroke {stroke:.4g} is not positive")
     st["stroke"] = stroke
     mid = 0.5 * stroke
-    ctl.retune(ctl.distance, ctl.hover, ctl.tau, ctl.omega)
     ctl.pid.reset(lf.hover)
     ctl.u = lf.hover
     t_m = rec.t
@@ -766,7 +780,8 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
         pre = _identify(rec, t_s, model)
         if pre.distance > 0 and pre.gravity > 0:
             tau_hat = float(pre.tau) if pre.tau is not None else 0.1
-            ctl.retune(pre.distance, pre.gravity, tau_hat, min(3.0, 0.3 / max(tau_hat, 1e-3)))
+            ctl.retune(pre.distance, pre.gravity, tau_hat,
+                       bandwidth(pre.gravity / pre.distance, stroke, 0.45))
     except EvrError:  # keep the lift's scale; the full record decides
         pass
     track(rec, ctl, osc, T_osc - t_pre, phi_b=phi_b)
@@ -778,22 +793,29 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
         try:
             est = _identify(rec, t_fit, model)
         except EvrError:
-            if k == max_rounds - 1:
+            if k == max_rounds - 1 and st.get("estimate") is None:
                 raise
             est = None
+            if st.get("estimate") is not None:  # a later round spoilt it: keep the best
+                break
         if est is not None:
             rounds.append(AdaptiveRound(k, t_r, rec.t, amp_now[0], omega / (2 * math.pi),
                                         float(est.distance), float(est.std.distance)))
-            st["estimate"] = est
+            best_est = st.get("estimate")
+            if best_est is None or est.std.distance / est.distance <= \
+                    best_est.std.distance / best_est.distance:
+                st["estimate"] = est
             if rounds[-1].relative_std <= tgt or k == max_rounds - 1:
                 break
-            # more vigorous (within the stroke and the no-pull limit), then longer
+            # more vigorous (within a sixth of the stroke and the no-pull limit), then longer
             kap = est.gravity / est.distance
-            amp_now[0] = min(1.5 * amp_now[0], oscillation_limit(kap, omega, stroke, 0.6))
+            amp_now[0] = min(1.5 * amp_now[0], stroke / 6.0,
+                             oscillation_limit(kap, omega, stroke, 0.6))
             ctl.retune(est.distance, est.gravity, float(est.tau or tau_hat), ctl.omega)
         t_r = rec.t
         track(rec, ctl, osc, 0.5 * T_osc, phi_b=phi_b)
     rec.end()
+    est = st.get("estimate", est)
     assert est is not None
     d_e, g_e = float(est.distance), float(est.gravity)
     tau_e = float(est.tau) if est.tau is not None else 0.1
@@ -1060,6 +1082,8 @@ def run_cli(args: argparse.Namespace) -> int:
 
             def progress(t: float, name: str) -> None:
                 bar.set_description(name, refresh=False)
+                if t > bar.total:  # adaptive rounds ran longer than the estimate
+                    bar.total = round(t + 2.0, 1)
                 bar.update(round(t, 1) - bar.n)
         except ImportError:  # pragma: no cover
             bar = None

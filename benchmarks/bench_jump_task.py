@@ -1,0 +1,58 @@
+"""Wall-clock time of ``evrctl jump`` (the whole uncalibrated task) for both renders.
+
+The paper's pipeline takes 2.4 s (projected) and 81 s (rendered images) for the same
+setup on this machine (issue "Tasks end to end"); the targets are <= 1.5 s and >= 4x
+faster than 81 s. Each figure is the wall time of a fresh ``evrctl jump`` process
+(interpreter start, imports, MuJoCo model build, the task, the report), the way a user
+runs it, and the in-process time of the task itself.
+
+    python benchmarks/bench_jump_task.py [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+PAPER = {"projected": 2.4, "image": 81.0}
+
+
+def cli_time(render: str) -> tuple[float, dict[str, object]]:
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "evrctl.cli", "jump", "--render", render,
+                          "--json", "--no-progress"], capture_output=True, text=True,
+                         env=env, check=False)
+    wall = time.perf_counter() - t0
+    data = json.loads(out.stdout) if out.stdout.strip().startswith("{") else {}
+    return wall, data
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    for render in ("projected", "image"):
+        walls = []
+        task = []
+        aims = []
+        for _ in range(a.repeat if render == "projected" else 1):
+            w, d = cli_time(render)
+            walls.append(w)
+            timing = d.get("timing", {}) if isinstance(d, dict) else {}
+            task.append(float(timing.get("wall_time", float("nan"))))  # type: ignore[union-attr]
+            out = d.get("outcome") or {}
+            aims.append((out.get("landing") or {}).get("aim_error"))  # type: ignore[union-attr]
+        best = min(walls)
+        print(f"{render:>9s}: evrctl jump {best:6.2f} s wall (task {min(task):6.2f} s), "
+              f"paper {PAPER[render]:5.1f} s -> {PAPER[render] / best:5.1f}x faster; "
+              f"aim errors {aims}")
+
+
+if __name__ == "__main__":
+    main()
