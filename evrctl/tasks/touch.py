@@ -336,7 +336,11 @@ def plot_timeline(tl: Timeline, *, title: str, truth: Mapping[str, float] | None
 def _leak_of(plant: Plant, leak: float | None) -> float:
     if leak is not None:
         return check_positive("leak", leak, allow_zero=True)
-    val = getattr(plant, "leak", 0.0)
+    val = getattr(plant, "leak", None)
+    if val is None:  # e.g. RoboMasterEP: the AccelerationEmulator carries the leak
+        val = getattr(getattr(plant, "emulator", None), "leak", 0.0)
+    if val is None:
+        return 0.0
     try:
         x = float(val)
     except (TypeError, ValueError):
@@ -419,7 +423,8 @@ def touch(
         decreases (the Rover's convention), ``-1`` for the opposite.
     leak : float, optional
         Leak rate (1/s) of the plant's acceleration emulation; default the plant's
-        ``leak`` attribute (the Rover and the RoboMaster adapter expose it), else 0.
+        ``leak`` attribute (the Rover) or ``emulator.leak`` (the RoboMaster adapter),
+        else 0.
     actuator_lag : float, optional
         Velocity-loop time constant (s) if known; default estimated.
     window : float
