@@ -76,9 +76,13 @@ scales ``phi`` by ``H / (H - 1)`` and so biases the estimated distance by ``-1 /
   (``benchmarks/bench_jumper.py``).
 * ``render="image"``: MuJoCo renders a ``resolution x resolution`` frame (offscreen
   buffer exactly that size; 4x multisampling; shadows, reflections, skybox, fog and
-  haze off; about 10-20 ms per 200 x 200 frame), and the line row is measured by an
-  HSV threshold (mean row of the red pixels, the paper's measurement; within 0.5 px of
-  the exact projection). ``obs.frame`` is the rendered image as a BGR view (no copy).
+  haze off; about 10-20 ms per 200 x 200 frame), and the line row is measured by
+  :func:`evrctl.hardware.vision.measure_line` (HSV threshold, then the sub-pixel
+  coverage-weighted centroid row of the line; within 0.5 px of the exact projection,
+  the limit of 4x multisampling for a line thinner than a pixel). ``obs.features`` are
+  that measurement's features (``row``, ``top``, ``bottom``, ``thickness_px``, ``col``,
+  ``pixels``) and ``obs.lost`` its lost reason. ``obs.frame`` is the rendered image as a
+  BGR view (no copy).
 
 Ground truth (``obs.truth``; tasks must never read it) is computed lazily from a small
 state snapshot, so it costs almost nothing unless read.
@@ -110,6 +114,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from evrctl.exceptions import ArgumentError, ArgumentTypeError, PlantError, ShapeError
 from evrctl.hardware.base import Observation
+from evrctl.hardware.vision import measure_line
 
 __all__ = ["Flight", "MujocoJumper"]
 
@@ -134,6 +139,10 @@ _CONTACT_SOLREF = "0.004 1"
 _ANKLE_SOLREF = "0.003 1"
 _ANKLE_SOLIMP = "0.99 0.999 0.001"
 _SLIDE_DAMPING = 5.0  # N s/m, only while the legs are switched off
+# HSV threshold of the red line (OpenCV hue 0-179, wrapping through 0); the low V
+# keeps partly covered (anti-aliased) pixels, whose hue stays red on a dark background.
+_HSV_LOW = (170, 120, 25)
+_HSV_HIGH = (10, 255, 255)
 _SURFACES = ("landing platform", "landing platform side", "start platform",
              "start platform side", "ground")
 
@@ -820,10 +829,8 @@ class MujocoJumper:
         self._renderer.update_scene(d, camera=self._cam_id)
         rgb = self._renderer.render()
         bgr = rgb[:, :, ::-1]
-        row_m, feats, lost = _measure_red_line(rgb)
-        if row_m is None:
-            return bgr, None, feats, lost, exact
-        return bgr, (row_m - self.cy) / self.fy, feats, None, exact
+        meas = measure_line(bgr, hsv_low=_HSV_LOW, hsv_high=_HSV_HIGH, fy=self.fy, cy=self.cy)
+        return bgr, meas.phi, dict(meas.features), meas.lost, exact
 
     def _observe(self, u: float, t: float) -> Observation:
         frame = None
@@ -1082,27 +1089,3 @@ def _segment_hits_box(p0: NDArray[np.float64], p1: NDArray[np.float64],
         if t0 >= t1:
             return False
     return t1 > 1e-9 and t0 < 1 - 1e-9
-
-
-# HSV threshold of the red line (OpenCV hue in [0, 180)); low V keeps the partly
-# covered (anti-aliased) pixels, whose hue stays red against the dark background.
-_HSV_LOW = ((0, 120, 25), (170, 120, 25))
-_HSV_HIGH = ((10, 255, 255), (180, 255, 255))
-
-
-def _measure_red_line(rgb: NDArray[np.uint8]) -> tuple[float | None, dict[str, float], str | None]:
-    """Mean row of the red pixels (HSV threshold), the paper's line measurement."""
-    import cv2
-
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    mask = cv2.bitwise_or(cv2.inRange(hsv, _HSV_LOW[0], _HSV_HIGH[0]),
-                          cv2.inRange(hsv, _HSV_LOW[1], _HSV_HIGH[1]))
-    mom = cv2.moments(mask, binaryImage=True)
-    n = float(mom["m00"])
-    if n < 3:
-        return None, {}, "line not found"
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows[0] == 0 or rows[-1] == rgb.shape[0] - 1:
-        return None, {"pixels": n}, "line left the image"
-    row = float(mom["m01"]) / n
-    return row, {"row": row, "pixels": n, "top": float(rows[0]), "bottom": float(rows[-1])}, None

@@ -149,7 +149,12 @@ def _check_window(window: Window | None, shape: tuple[int, ...]) -> Window:
 def _hsv_mask(roi: NDArray[np.uint8], low: HSV, high: HSV) -> NDArray[np.uint8]:
     import cv2
 
-    hsv = cv2.cvtColor(roi, cv2.COLOR_BGR2HSV)
+    rgb = roi[:, :, ::-1]
+    if roi.strides[2] < 0 and rgb.strides[1] == 3 and rgb.strides[2] == 1:
+        # a BGR view of an RGB buffer (e.g. a MuJoCo frame): convert without a copy
+        hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    else:
+        hsv = cv2.cvtColor(roi, cv2.COLOR_BGR2HSV)
     if len(low) != 3 or len(high) != 3:
         raise ShapeError("hsv_low", None, "hsv_low and hsv_high must be (H, S, V) triples")
     lo = [int(v) for v in low]
@@ -165,18 +170,32 @@ def _hsv_mask(roi: NDArray[np.uint8], low: HSV, high: HSV) -> NDArray[np.uint8]:
     return mask
 
 
-def _blobs(mask: NDArray[np.uint8], min_pixels: int) -> list[tuple[int, int, int, int, int]]:
-    """Connected components as (x, y, w, h, area), largest first."""
+def _labelled_blobs(
+    mask: NDArray[np.uint8], min_pixels: int
+) -> tuple[list[tuple[int, int, int, int, int, int]], NDArray[np.int32], int, int]:
+    """Connected components as (x, y, w, h, area, label), largest first, with the labels
+    of the mask's nonzero bounding box and that box's corner (ox, oy)."""
     import cv2
 
-    n, _labels, stats, _cent = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    ox, oy, bw, bh = cv2.boundingRect(mask)  # label only where something was found
+    if bw == 0 or bh == 0:
+        return [], np.zeros((0, 0), dtype=np.int32), 0, 0
+    n, labels, stats, _cent = cv2.connectedComponentsWithStats(
+        mask[oy : oy + bh, ox : ox + bw], connectivity=8
+    )
     out = []
     for k in range(1, int(n)):
         x, y, w, h, a = (int(v) for v in stats[k])
         if a >= min_pixels:
-            out.append((x, y, w, h, a))
+            out.append((x + ox, y + oy, w, h, a, k))
     out.sort(key=lambda s: -s[4])
-    return out
+    lab: NDArray[np.int32] = np.asarray(labels, dtype=np.int32)  # no copy (CV_32S)
+    return out, lab, ox, oy
+
+
+def _blobs(mask: NDArray[np.uint8], min_pixels: int) -> list[tuple[int, int, int, int, int]]:
+    """Connected components as (x, y, w, h, area), largest first."""
+    return [b[:5] for b in _labelled_blobs(mask, min_pixels)[0]]
 
 
 def _lines(lo: int, hi: int) -> NDArray[np.intp]:
@@ -261,6 +280,92 @@ def _box_edges(
         centre = float(pos @ core) / total
         e0, e1 = centre - total / 2, centre + total / 2
     return e0, e1
+
+
+_BG_VAR = 9.0  # background colour variance (levels^2) that is structure, not noise
+_MIN_KEEP = 0.25  # least fraction of the target contrast kept when projecting
+_MAX_FLOOR = 0.25  # largest coverage rejected as background (of the mean line pixel)
+
+
+def _line_centroid(
+    image: NDArray[np.uint8],
+    blob: tuple[NDArray[np.int32], int, int, int],
+    cols: NDArray[np.intp],
+    first: int,
+    last: int,
+    half: int,
+) -> tuple[float, float] | str:
+    """Coverage-weighted centroid row and thickness (px) of a horizontal line.
+
+    ``blob = (labels, label, x0, y0)``: the connected-component labels of the search
+    window at ``(x0, y0)`` and the line's label; ``first..last`` are the line's mask
+    rows. See :func:`measure_line` for the method.
+    """
+    n = image.shape[0]
+    # the core: rows that may hold line coverage (clipped at the image border, where
+    # the mask does not reach); the background: up to _BG rows either side of it
+    c0, c1 = max(first - half, 0), min(last + half, n - 1)
+    lo, hi = max(0, c0 - _BG), min(n - 1, c1 + _BG)
+    if (c0 - lo) + (hi - c1) < 2:
+        return "line too close to the image border"
+    patch = image[lo : hi + 1][:, cols].astype(np.float64)  # (rows, cols, 3)
+    k0, k1 = c0 - lo, c1 - lo + 1  # core rows in the patch
+    back = np.concatenate([patch[:k0], patch[k1:]]).reshape(-1, 3)
+    b_mean = back.mean(axis=0)
+    core = patch[k0:k1] - b_mean  # (core rows, cols, 3)
+    labels, label, x0, y0 = blob
+    on = np.zeros((c1 - c0 + 1, len(cols)), dtype=bool)
+    r0, r1 = max(c0, y0), min(c1 + 1, y0 + labels.shape[0])
+    on[r0 - c0 : r1 - c0] = labels[r0 - y0 : r1 - y0][:, cols - x0] == label
+    if not on.any():
+        return "no contrast at the line edges"
+    t_dir = core[on].mean(axis=0)  # the mean line pixel (its direction is what matters)
+    # Project out the structured colour variation of the background (black sky above
+    # and a grey platform below vary along the luminance axis), so that background
+    # pixels of any brightness get zero coverage, while keeping the target's contrast.
+    proj = np.eye(3)
+    dev = back - b_mean
+    evals, evecs = np.linalg.eigh(dev.T @ dev / len(back))
+    for i in (2, 1):
+        if evals[i] <= _BG_VAR:
+            break
+        v = evecs[:, i]
+        trial = proj - np.outer(v, v)
+        if float(t_dir @ trial @ t_dir) < _MIN_KEEP**2 * float(t_dir @ t_dir):
+            break
+        proj = trial
+    w = proj @ t_dir
+    ww = float(t_dir @ w)
+    if ww < 25.0:  # less than 5 levels of contrast left
+        return "no contrast at the line edges"
+    cov = (core @ w) / ww  # coverage relative to the mean line pixel
+    # Reject pixels that are not the line: in each column keep the run of pixels above
+    # the background's own residual coverage (noise, unmodelled tints; capped) that
+    # contains the column's strongest line pixel, and one pixel either side of it
+    # (the faint tail of an edge), with negative coverage clipped to zero.
+    res_b = (dev @ w) / ww
+    floor = min(3.0 * math.sqrt(float(res_b @ res_b) / len(res_b)), _MAX_FLOOR)
+    weak = cov <= floor
+    peak = np.argmax(np.where(on, cov, -np.inf), axis=0)[None, :]
+    zeros = np.zeros((cov.shape[0] + 1, cov.shape[1]), dtype=np.intp)
+    np.cumsum(weak, axis=0, out=zeros[1:])
+    r = np.arange(cov.shape[0])[:, None]
+    z_peak = np.take_along_axis(zeros, peak, axis=0)
+    z_peak1 = np.take_along_axis(zeros, peak + 1, axis=0)
+    keep = np.where(r < peak, z_peak - zeros[:-1] == 0, zeros[1:] - z_peak1 == 0)
+    keep |= r == peak
+    run = keep.copy()
+    keep[1:] |= run[:-1]
+    keep[:-1] |= run[1:]
+    prof = np.where(keep, np.maximum(cov, 0.0), 0.0).mean(axis=1)
+    # full coverage: the interior of a thick line, the strongest row of a thin one
+    inner = prof[first + half - c0 : last - half - c0 + 1]
+    full = float(inner.mean()) if len(inner) else float(prof.max())
+    total = float(prof.sum())
+    if total <= 0 or full <= 0:
+        return "no contrast at the line edges"
+    row = float(np.arange(c0, c1 + 1, dtype=np.float64) @ prof) / total
+    return row, total / full
 
 
 def _check_common(hsv_low: HSV, hsv_high: HSV, f: float, c: float, fname: str) -> None:
@@ -491,9 +596,27 @@ def measure_line(
     """Measure a horizontal line: ``Phi_W = (row - cy) / fy``.
 
     ``row`` is the coverage-weighted centroid row of the line (sub-pixel, invariant to
-    the target-colour estimate and unchanged by a symmetric blur), averaged over up to
-    64 columns of the line. ``Phi_W`` increases when the camera moves up, because the
+    the target-colour estimate and unchanged by a symmetric blur), over up to 64
+    columns of the line. ``Phi_W`` increases when the camera moves up, because the
     line then moves down in the image.
+
+    The coverage of each pixel is estimated so that it stays right for lines thinner
+    than a pixel (whose brightest pixel is only partly covered) in front of a
+    background that differs above and below the line (black sky above, a grey
+    platform edge below, as in rendered scenes):
+
+    1. The background is sampled in ``4`` rows beyond ``edge_halfwidth`` rows on either
+       side of the line's mask; its structured colour variation (principal directions
+       with a standard deviation above 3 levels, at most two, as long as a quarter of
+       the line's contrast is left) is projected out, so background pixels of any
+       brightness along those directions get zero coverage.
+    2. Coverage is the projection of ``pixel - mean background`` on the line's own
+       colour (the mean of its mask pixels; only its direction matters for ``row``).
+    3. Pixels that are not the line are rejected: in each column only the run of
+       pixels above the background's own residual coverage (3 RMS, noise and
+       unmodelled tints) that contains the column's strongest line pixel is kept, with
+       one pixel either side (the faint tail of a blurred edge); negative coverage is
+       clipped to zero.
 
     Parameters
     ----------
@@ -505,9 +628,13 @@ def measure_line(
     Returns
     -------
     Measurement
-        Features ``row``, ``top``, ``bottom``, ``thickness_px``, ``center`` (normalised
-        horizontal centre of the visible segment, ``(col - cy)/fy``-style with the
-        image centre column). Lost reasons as :func:`measure_width` (``"line ..."``).
+        Features ``row``; ``top``, ``bottom`` and ``thickness_px`` (``row`` -+ half the
+        thickness, which is the total coverage relative to the line's interior; a line
+        without interior rows takes its strongest row as fully covered, so a line
+        thinner than a pixel reads about 1 px thick); ``col`` (centre column of the
+        mask) and ``pixels`` (mask pixels). Lost reasons: ``"line not found"``,
+        ``"line left the image"``, ``"line touches the search window border"``,
+        ``"line too close to the image border"``, ``"no contrast at the line edges"``.
 
     Examples
     --------
@@ -523,10 +650,10 @@ def measure_line(
     _check_common(hsv_low, hsv_high, fy, cy, "fy")
     x0, y0, x1, y1 = _check_window(window, img.shape)
     mask = _hsv_mask(img[y0:y1, x0:x1], hsv_low, hsv_high)
-    blobs = _blobs(mask, min_pixels)
+    blobs, labels, ox, oy = _labelled_blobs(mask, min_pixels)
     if not blobs:
         return _lost("line not found")
-    bx, by, bw, bh, _ = blobs[0]
+    bx, by, bw, bh, area, label = blobs[0]
     bx, by = bx + x0, by + y0
     n_rows = img.shape[0]
     if by <= 0 or by + bh >= n_rows:
@@ -540,33 +667,18 @@ def measure_line(
         top, bottom = first - 0.5, last + 0.5
         row = (top + bottom) / 2
     else:
-        lo, hi = first - half - _BG, last + half + _BG
-        if lo < 0 or hi > n_rows - 1:
-            return _lost("line too close to the image border")
-        prof = _profile(img, cols, lo, hi, 0)
-        back = np.concatenate([prof[:_BG], prof[-_BG:]]).mean(axis=0)
-        inner = prof[_BG + 2 * half : len(prof) - _BG - 2 * half]
-        if len(inner) == 0:
-            # thin line: the peak of the profile along the colour direction
-            d = prof.mean(axis=0) - back
-            k = int(np.argmax((prof - back) @ d))
-            inner = prof[k : k + 1]
-        cov = _coverage(prof, inner.mean(axis=0), back)
-        if cov is None:
-            return _lost("no contrast at the line edges")
-        core = cov[_BG : len(cov) - _BG]
-        pos = np.arange(first - half, last + half + 1, dtype=np.float64)
-        total = float(core.sum())
-        if total <= 0:
-            return _lost("no contrast at the line edges")
-        row = float(pos @ core) / total
-        top, bottom = row - total / 2, row + total / 2
+        res = _line_centroid(img, (labels, label, x0 + ox, y0 + oy), cols, first, last, half)
+        if isinstance(res, str):
+            return _lost(res)
+        row, thick = res
+        top, bottom = row - thick / 2, row + thick / 2
     feats = {
         "row": row,
         "top": top,
         "bottom": bottom,
         "thickness_px": bottom - top,
         "col": bx + (bw - 1) / 2,
+        "pixels": float(area),
     }
     return Measurement(
         phi=(row - cy) / fy, features=feats, lost=None, bbox=(bx, by, bx + bw, by + bh)

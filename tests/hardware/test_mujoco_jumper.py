@@ -248,7 +248,12 @@ def test_tilt_reaches_the_stop_and_feet_stay() -> None:
 
 
 def test_image_and_projected_rows_agree() -> None:
-    """Rendered (HSV threshold) and projected line rows agree within 0.5 px."""
+    """Rendered (vision.measure_line) and projected line rows agree.
+
+    The image row is sub-pixel (within 0.5 px of the exact projection, RMS 0.11 px
+    here); the projected row is quantised, ``round(p)`` (within 0.5 px, RMS ~0.29 px),
+    so the two differ by at most 0.5 px plus the image row's own error.
+    """
     img = MujocoJumper(render="image")
     prj = MujocoJumper(render="projected", quantization_offset=0.0)
     with img, prj:
@@ -256,6 +261,7 @@ def test_image_and_projected_rows_agree() -> None:
         assert oi.frame is not None and oi.frame.shape == (200, 200, 3)
         assert oi.frame.dtype == np.uint8
         n_still = n_moving = 0
+        e_img, e_prj = [], []
         for k in range(1200):
             u = 0.0 if k < 200 else 60.0 + 40.0 * math.sin(2 * math.pi * (k - 200) / 700)
             oi, op = img.step(u), prj.step(u)
@@ -264,13 +270,23 @@ def test_image_and_projected_rows_agree() -> None:
             assert op.has_frame and oi.phi is not None and op.phi is not None
             exact = oi.truth["line_row"]
             assert exact == pytest.approx(op.truth["line_row"], abs=1e-9)
-            assert abs(oi.features["row"] - exact) <= 0.5
-            assert abs(op.features["row"] - oi.features["row"]) <= 0.5 + 1e-9
+            ei = oi.features["row"] - exact
+            assert abs(ei) <= 0.5
+            assert oi.phi == pytest.approx((oi.features["row"] - img.cy) / img.fy)
+            assert abs(op.features["row"] - exact) <= 0.5 + 1e-9
+            assert abs(op.features["row"] - oi.features["row"]) <= 0.5 + abs(ei) + 1e-9
+            e_img.append(ei)
+            e_prj.append(op.features["row"] - exact)
             if k < 200:
                 n_still += 1
             else:
                 n_moving += 1
         assert n_still >= 10 and n_moving >= 55
+        rms_img = float(np.sqrt(np.mean(np.square(e_img))))
+        assert rms_img < 0.2
+        # the projected mode (the paper's quantisation model) is the pessimistic one
+        assert rms_img < float(np.sqrt(np.mean(np.square(e_prj))))
+        assert abs(np.mean(e_img) - np.mean(e_prj)) < 0.1
 
 
 def _min_variation_push(tau: float, b: float, v_end: float, s_end: float,

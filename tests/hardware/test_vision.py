@@ -177,3 +177,66 @@ def test_measurement_to_dict() -> None:
     m = Measurement(phi=2.0, features={"left": np.float64(1.5)}, lost=None, bbox=(1, 2, 3, 4))
     assert m.to_dict() == {"phi": 2.0, "features": {"left": 1.5}, "lost": None,
                            "bbox": [1, 2, 3, 4]}
+
+
+def _jumper_frames(
+    distance: float, resolution: int
+) -> list[tuple[np.ndarray, float, float, float]]:
+    """(frame, exact line row, fy, cy) of rendered MuJoCo jumper frames at 20 fps:
+    standing, a sinusoidal hover, tilting to 20 degrees, a push and the flight."""
+    import math
+
+    from evrctl.hardware.mujoco_jumper import MujocoJumper
+
+    out: list[tuple[np.ndarray, float, float, float]] = []
+    with MujocoJumper(render="image", distance=distance, resolution=resolution,
+                      fps=20.0) as plant:
+
+        def run(u: float) -> bool:
+            obs = plant.step_many(u, plant.steps_to_next_frame)
+            assert obs.frame is not None  # step_many stops right after a frame
+            if obs.truth["line_row"] is not None:
+                out.append((obs.frame, float(obs.truth["line_row"]), plant.fy, plant.cy))
+            return obs.truth["flight"] is not None
+
+        plant.reset()
+        while plant.t < 1.2:  # standing, then hovering up and down
+            run(0.0 if plant.t < 0.2 else 60.0 + 40.0 * math.sin(2 * math.pi * plant.t / 0.7))
+        plant.reset()
+        plant.set_tilt(math.radians(20.0))
+        while plant.t < 1.0:
+            run(0.0)
+        while plant.t < 1.23:
+            run(225.0)
+        plant.set_legs_enabled(False)
+        while plant.t < 3.0 and not run(0.0):
+            pass
+    return out
+
+
+@pytest.mark.parametrize(("distance", "resolution", "rms_max"), [(4.0, 100, 0.35),
+                                                                 (3.0, 200, 0.2)])
+def test_line_on_rendered_jumper_frames(distance: float, resolution: int,
+                                        rms_max: float) -> None:
+    """Regression: thin (0.25-0.7 px) dark-red lines over black sky, dark floor and grey
+    platform edges, rendered by MuJoCo with 4x multisampling. Every frame is measured
+    within 0.5 px of the exact projection (the old estimator, with one background
+    colour for both sides of the line, was off by up to 27 px at 4 m / 100 px).
+
+    0.5 px is the limit of the image: a line a quarter of a pixel thick lights a single
+    multisample row, which cannot tell on which side of a pixel boundary the line lies
+    (at standing height the line's centre is on a boundary, hence the 1e-6 slack).
+    """
+    pytest.importorskip("mujoco")
+    frames = _jumper_frames(distance, resolution)
+    assert len(frames) > 60
+    errs = []
+    for frame, exact, fy, cy in frames:
+        m = measure_line(frame, hsv_low=(170, 120, 25), hsv_high=(10, 255, 255), fy=fy, cy=cy)
+        assert m.ok, m.lost
+        errs.append(m.features["row"] - exact)
+        assert m.phi == pytest.approx((m.features["row"] - cy) / fy)
+    errs_a = np.abs(errs)
+    assert errs_a.max() <= 0.5 + 1e-6, (errs_a.max(), int(errs_a.argmax()))
+    assert float(np.sqrt(np.mean(np.square(errs)))) < rms_max
+    assert abs(float(np.mean(errs))) < 0.1
