@@ -529,3 +529,32 @@ def test_excitation_basis_sine_vs_multisine() -> None:
     np.testing.assert_allclose(sp, _multisine(t_u), atol=1e-12)
     assert "predicted relative std" in multi.summary()
     assert multi.to_dict()["model"] == "basis"
+
+
+@pytest.mark.parametrize("hold", ["zoh", "linear"])
+def test_first_order_regressor_equals_signals(hold: str) -> None:
+    from evrctl.identification._impulse_solvers import _LagRegressors
+
+    rng = np.random.default_rng(8)
+    t_u = np.arange(0.0, 3.0, 1e-3)
+    u = rng.normal(size=(1, t_u.size))
+    t = np.arange(0.05, 3.1, 1 / 60)
+    cache = _LagRegressors(t_u, u, t, float(t[0]), hold)
+    for tau in (0.01, 0.1, 0.7):
+        ref = basis_filtered_double_integral(t_u, u, ExponentialBasis([tau]), t,
+                                             t0=float(t[0]), hold=hold)  # type: ignore[arg-type]
+        np.testing.assert_allclose(cache.lag_columns(tau), ref[:, 0, :], rtol=1e-9,
+                                   atol=1e-12 * float(np.abs(ref).max()))
+
+
+def test_no_gravity_no_velocity_options() -> None:
+    t_u = np.arange(0.0, 6.0, 1e-3)
+    u = np.sin(2 * np.pi * 0.8 * t_u) + 0.5 * np.sin(2 * np.pi * 2.1 * t_u)
+    x = LaggedActuator(0.5, 0.05).simulate(t_u, u).outputs[0]
+    est = fit_impulse_response(t_u[::17], x[::17] / 2.0, u, t_u, gravity=False,
+                               initial_velocity=False)
+    assert est.distance == pytest.approx(4.0, rel=1e-6)
+    assert est.gravity == 0.0 and est.v0 == 0.0
+    assert est.tau == pytest.approx(0.05, rel=1e-5)
+    lin = fit_impulse_response(t_u[::17], x[::17] / 2.0, u, t_u, hold="linear")
+    assert lin.distance == pytest.approx(4.0, rel=1e-2)  # the data were zero-order held
