@@ -113,7 +113,7 @@ def _jsonable(x: Any) -> Any:
 # ------------------------------------------------------------------------------ results
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EstimateStd:
     """1-sigma uncertainty of every field of an :class:`EmbodiedEstimate`.
 
@@ -140,7 +140,7 @@ class EstimateStd:
         return {k: _jsonable(getattr(self, k)) for k in _FIELDS}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EmbodiedEstimate:
     """Embodied estimate of a double integrator over one window.
 
@@ -700,7 +700,7 @@ def fit_biased(
 # ------------------------------------------------------------------------------ sliding
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SlidingFit:
     """Estimates over the trailing window at every frame (:func:`sliding_fit`).
 

@@ -60,7 +60,7 @@ FloatArray = NDArray[np.float64]
 DEFAULT_THRESHOLD = 1e-6
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ExcitationReport:
     """Excitation of a window for the double-integrator estimators.
 

@@ -426,6 +426,29 @@ class SlidingWindowEstimator:
             while knots and knots[0][0] <= t:
                 self._tk, self._uk = knots.popleft()
             return
+        if self.hold == "zoh":
+            # hot path, inlined: piecewise-constant command, exact increments
+            tc, i1, i2, nz = self._tc, self._i1, self._i2, self._nz
+            uk = self._uk
+            while True:
+                if knots and knots[0][0] <= t:
+                    tn, un = knots.popleft()
+                    target = tn
+                else:
+                    tn = None
+                    target = t
+                L = target - tc
+                if L > 0.0:
+                    i2 += L * (i1 + 0.5 * L * uk)
+                    i1 += L * uk
+                    if uk != 0.0:
+                        nz += 1
+                    tc = target
+                if tn is None:
+                    break
+                self._tk, uk = tn, un
+            self._tc, self._i1, self._i2, self._nz, self._uk = tc, i1, i2, nz, uk
+            return
         while knots and knots[0][0] <= t:
             tk, uk = knots[0]
             self._advance(tk)
