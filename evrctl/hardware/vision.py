@@ -354,6 +354,7 @@ def _line_centroid(
     z_peak1 = np.take_along_axis(zeros, peak + 1, axis=0)
     keep = np.where(r < peak, z_peak - zeros[:-1] == 0, zeros[1:] - z_peak1 == 0)
     keep |= r == peak
+    keep &= on.any(axis=0)  # a column without line pixels contributes nothing
     run = keep.copy()
     keep[1:] |= run[:-1]
     keep[:-1] |= run[1:]
