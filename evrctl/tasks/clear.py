@@ -385,9 +385,13 @@ def _pass(drv: Driver, fit: BatchFit, speed: float, distance: float) -> bool:
 # ---------------------------------------------------------------------- CLI
 def add_cli_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``evrctl clear`` (a simulated Rover facing an opening)."""
-    from evrctl.tasks.touch import add_cli_arguments as touch_args
+    from evrctl.tasks.touch import add_rover_arguments
 
-    touch_args(parser)
+    add_rover_arguments(parser, json_help=(
+        "print a JSON report (schema evrctl.clear/1: inputs, status, message, "
+        "estimates.{opening_width,initial_distance}.{value,std}, decision.{fits,action,"
+        "body_width,margin,reason}, outcome.passed, body.{left,right} (the touches), "
+        "truth.{opening_width,body_width,fits,passed,collided})"))
     c = parser.add_argument_group("clearing")
     c.add_argument("--opening", type=float, default=0.30, help="opening width (m)")
     c.add_argument("--body-width", type=float, default=None,

@@ -640,8 +640,19 @@ def direction_radians(direction: str | float) -> float:
 
 
 # ---------------------------------------------------------------------- CLI
+_TOUCH_JSON = ("print a JSON report (schema evrctl.touch/1: inputs, status, message, "
+               "estimates.{target_width,initial_distance,body_extent,actuator_lag}.{value,std} "
+               "in embodied units, contact.{time,by,speed,commanded_speed}, truth.{...} in "
+               "embodied units, errors_percent.{...})")
+
+
 def add_cli_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``evrctl touch`` (a simulated Rover in the paper's set-up)."""
+    add_rover_arguments(parser, json_help=_TOUCH_JSON)
+
+
+def add_rover_arguments(parser: argparse.ArgumentParser, *, json_help: str) -> None:
+    """Plant, task and output options shared by ``evrctl touch`` and ``evrctl clear``."""
     g = parser.add_argument_group("plant (simulated rover)")
     g.add_argument("--distance", type=float, default=1.5, help="initial distance (m)")
     g.add_argument("--b", type=float, default=1.0, help="unknown input gain b")
@@ -670,12 +681,7 @@ def add_cli_arguments(parser: argparse.ArgumentParser) -> None:
                    help="contact detection")
     o = parser.add_argument_group("output")
     o.add_argument("--plot", metavar="FILE", default=None, help="write the figure (PNG)")
-    o.add_argument("--json", action="store_true",
-                   help="print a JSON report (schema evrctl.touch/1: inputs, status, "
-                        "message, estimates.{target_width,initial_distance,body_extent,"
-                        "actuator_lag}.{value,std} in embodied units, contact.{time,by,"
-                        "speed,commanded_speed}, truth.{...} in embodied units, "
-                        "errors_percent.{...})")
+    o.add_argument("--json", action="store_true", help=json_help)
     o.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
