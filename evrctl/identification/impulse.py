@@ -493,10 +493,16 @@ def fit_impulse_response(
         Estimate the actuator state at ``t0`` (one regressor, first-order model only).
         Default True for ``"first_order"``.
     nonnegative : bool
-        Constrain the basis coefficients to be ``>= 0`` (QP).
+        Constrain the basis coefficients to be ``>= 0`` (QP, the paper's choice). Under
+        noise the bound truncates the coefficients' errors one way and biases the DC gain
+        upward (measured: distance -2.5 to -3.5 % on quantised multisine data); with a
+        kernel prior, ``nonnegative=False`` is unbiased (within 1 %).
     regularization : None, "tc", "dc" or float
-        Kernel prior on the basis coefficients (hyperparameters by marginal likelihood),
-        or a ridge weight relative to the mean Gram diagonal.
+        Kernel ("stable spline") prior on the basis coefficients, ordered by time
+        constant / lag: TC ``K_ij = alpha^max(i,j)``, DC
+        ``K_ij = alpha^((i+j)/2) rho^|i-j|``, scale and shape by maximising the marginal
+        (restricted) likelihood; or a ridge weight relative to the mean Gram diagonal.
+        ``.std`` is then the posterior std.
     solver : str
         ``qpsolvers`` solver for the bounded problem (reported in ``.solver``).
     skip : float, optional
