@@ -53,7 +53,7 @@ def closed_loop(
     (b00, c0), (b10, c1), (b20, c2) = E[:3, 3:].tolist()
     kp, ki, kd, t_d, t_s = 200.0, 0.01, 0.4, 2e-3, 0.1
     n = round(duration / dt)
-    t_u = np.arange(n) * dt
+    t_u: FloatArray = np.arange(n, dtype=np.float64) * dt
     ref = (STROKE / 8.0) * np.sin(2 * np.pi * t_u) if setpoint is None else setpoint(t_u)
     u_hold = gravity / b
     x0, x1, x2 = 0.0, 0.0, u_hold
@@ -79,8 +79,8 @@ def closed_loop(
     tt = np.union1d(t_u, t_f)
     uu = u[np.clip(np.searchsorted(t_u, tt, side="right") - 1, 0, n - 1)]
     sim = LaggedActuator(b=b, tau=tau, g_b=gravity).simulate(tt, uu, [0.0, 0.0, u_hold])
-    x_f = sim.outputs[0][np.searchsorted(tt, t_f)]
-    return t_f, x_f, t_u, u, b
+    x_f = np.asarray(sim.outputs[0][np.searchsorted(tt, t_f)], dtype=np.float64)
+    return np.asarray(t_f, dtype=np.float64), x_f, t_u, np.asarray(u, dtype=np.float64), b
 
 
 def camera(
@@ -104,7 +104,7 @@ def camera(
     if noise_px:
         p = p + np.random.default_rng(seed).normal(0.0, noise_px, p.size)
     pq = np.round(p + offset) - offset
-    phi = (pq - cy) / f
+    phi = np.asarray((pq - cy) / f, dtype=np.float64)
     return phi - phi[0] if relative else phi
 
 
