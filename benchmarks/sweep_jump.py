@@ -65,7 +65,9 @@ def main() -> None:
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs) as ex:
         rows = list(ex.map(run_cell, cells))
-    pct = (lambda x: "   n/a" if x is None else f"{100 * x:+6.2f}")
+    def pct(x: float | None) -> str:
+        return "   n/a" if x is None else f"{100 * x:+6.2f}"
+
     print(f"one-factor jumping sweep ({a.render} render, seed {a.seed})")
     print(f"{'factor':<10s} {'value':>7s} {'status':<8s} {'aim %':>7s} {'d err %':>8s} "
           f"{'g err %':>8s} {'tau err %':>9s} {'hop x':>7s} {'rounds':>6s} {'wall s':>6s}")

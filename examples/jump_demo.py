@@ -15,8 +15,8 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from evrctl.hardware import MujocoJumper  # noqa: E402
-from evrctl.tasks import evaluate_jump, jump  # noqa: E402
+from evrctl.hardware import MujocoJumper
+from evrctl.tasks import evaluate_jump, jump
 
 
 def main() -> None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -150,7 +151,7 @@ class Recorder:
         if self._many is not None and self._has_next:
             t0 = self.t
             try:
-                obs = self._many(u, limit)
+                obs: Observation = self._many(u, limit)
             except PlantError as exc:
                 raise Abort("plant error", f"plant error during {self.phase!r}: {exc}") from exc
             self.t = float(obs.t)
@@ -194,13 +195,14 @@ class Recorder:
 
     def safe_stop(self) -> None:
         """Zero command and legs off; never raises."""
+        self.watch_dropout = False
         try:
-            self.plant.step(0.0)
-        except Exception:  # noqa: BLE001 - best effort on the way out
+            self.step(0.0)
+        except Exception:  # best effort on the way out
             pass
         try:
             self.plant.set_legs_enabled(False)
-        except Exception:  # noqa: BLE001
+        except Exception:
             pass
 
 
@@ -250,7 +252,7 @@ def lift(rec: Recorder, *, u_start: float, doubling: float, rise: float,
     """
     rec.begin("lift")
     rec.hold(0.0, baseline_time)
-    t_b, p_b = rec.frames_between(0.0, rec.t)
+    _, p_b = rec.frames_between(0.0, rec.t)
     if p_b.size == 0:
         raise Abort("lost", "no usable frame while seated: the line is not visible")
     phi_b = float(np.median(p_b))
@@ -307,40 +309,6 @@ def lift(rec: Recorder, *, u_start: float, doubling: float, rise: float,
     rec.end()
     return phi_b, LiftEstimate(t_lift=t_h, hover=hover, kappa=kappa,
                                distance=hover / kappa, t_detect=first)
-
-
-def stroke_and_drop(rec: Recorder, phi_b: float, hover: float, *,
-                    max_time: float = 8.0) -> tuple[float, float]:
-    """Phase 2: climb open loop to the top stop, then drop: the stroke and ``g/d``.
-
-    Holding slightly more than the lift command, the body rises to the top of its
-    stroke and stays there (pushing against the stop cannot lift the robot: the force
-    is internal). Switching the legs off then drops the body onto its seat in free fall
-    (only the slides' damping acts): a parabola through those frames gives ``g/d``
-    directly in multiples of ``d`` -- gravity is the unit-free scale that the PID needs.
-    Returns ``(stroke, g_over_d)``.
-    """
-    rec.begin("stroke")
-    top = wait_still(rec, 1.08 * hover, tol=1e-6, still=0.3, max_time=max_time)
-    stroke = top - phi_b
-    if not stroke > 0:
-        raise Abort("no top", f"the top of the stroke was not found (stroke {stroke:.4g})")
-    rec.begin("drop")
-    rec.plant.set_legs_enabled(False)
-    t_off = rec.t
-    wait_still(rec, 0.0, tol=1e-6, still=0.2, max_time=3.0)
-    t, p = rec.frames_between(t_off + 0.02, rec.t)
-    y = p - phi_b
-    below = np.flatnonzero(y < 0.15 * stroke)
-    n = int(below[0]) if below.size else y.size
-    rec.plant.set_legs_enabled(True)
-    if n < 5:
-        raise Abort("no top", "too few frames of the drop to measure gravity")
-    _, _, kappa, _ = fit_flight(t[:n], y[:n], t_off)
-    if not (kappa > 0 and math.isfinite(kappa)):
-        raise Abort("no top", f"the drop did not show gravity (g/d = {kappa:.4g})")
-    rec.end()
-    return stroke, kappa
 
 
 # -------------------------------------------------------------------------- control

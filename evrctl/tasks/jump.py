@@ -406,8 +406,9 @@ class JumpResult:
         if self.stroke is not None:
             lines.append(f"  stroke (d)            {self.stroke:10.4f}")
         for r in self.rounds:
-            lines.append(f"  round {r.index}: {r.t_end - r.t_start:5.2f} s at {r.frequency:.2f} Hz, "
-                         f"amplitude {r.amplitude:.4f} d, rel. std {100 * r.relative_std:.2f} %")
+            lines.append(f"  round {r.index}: {r.t_end - r.t_start:5.2f} s at "
+                         f"{r.frequency:.2f} Hz, amplitude {r.amplitude:.4f} d, rel. std "
+                         f"{100 * r.relative_std:.2f} %")
         for h in self.hops:
             lines.append(f"  test hop: v'={h.speed:.4f} d/s (planned {h.v_plan:.3f}), g/d="
                          f"{h.gravity:.4f}, speed needed {h.speed_needed:.4f} d/s, "
@@ -852,6 +853,20 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
         if lim_u is not None and lim_u <= 0:
             raise InfeasibleJump(f"u_max={umax:g} does not exceed the gravity bias {bias:.4g}")
         return plan_jump(model_fit, v, stroke_e, T_push, plant.dt, u_max=lim_u)
+
+    # a slow launch (weak gravity, short gap) cannot cover the whole stroke in T_push
+    # with u >= 0: push over a shorter displacement then (it scales linearly)
+    try:
+        plan_for(v_plan * 1.1, bias_v)
+    except InfeasibleJump as exc:
+        lo = exc.achievable
+        if umax is None and lo is not None and lo > v_plan * 1.1:
+            stroke_e *= 0.9 * v_plan / lo
+            e_T0 = stroke_e / d_e
+            v_need0, tf0 = needed_speed(c_id, e_T0, z_land, theta)
+            v_plan = v_need0 * d_e
+            st["launch"].update({"v_launch": v_plan, "v_launch_identified": v_plan,
+                                 "stroke": stroke_e, "flight_time": tf0})
 
     hops: list[HopMeasurement] = st["hops"]
     if test_hop:

@@ -14,10 +14,10 @@ import pytest
 
 matplotlib.use("Agg")
 
-from evrctl.exceptions import ExcitationError  # noqa: E402
-from evrctl.hardware.base import Observation  # noqa: E402
-from evrctl.hardware.mujoco_jumper import MujocoJumper  # noqa: E402
-from evrctl.tasks.jump import JumpResult, evaluate_jump, jump  # noqa: E402
+from evrctl.exceptions import ExcitationError
+from evrctl.hardware.base import Observation
+from evrctl.hardware.mujoco_jumper import MujocoJumper
+from evrctl.tasks.jump import JumpResult, evaluate_jump, jump
 
 
 class _Guard:
@@ -109,7 +109,8 @@ def test_default_jump_lands_on_the_line(default_run: JumpResult) -> None:
     assert abs(o.errors["gravity"]) < 1e-3
     assert abs(o.errors["tau"]) < 0.05
     # the 1-sigma covers the error (3 sigma)
-    assert abs(res.estimate.distance - o.truth["d_embodied"]) <= 3 * res.estimate.std.distance + 0.05
+    err = abs(res.estimate.distance - o.truth["d_embodied"])
+    assert err <= 3 * res.estimate.std.distance + 0.05
     # stroke 0.5 m in multiples of d = 3 m
     assert res.stroke is not None and abs(res.stroke - 0.5 / 3.0) < 0.03
     names = [p.name for p in res.phases]
