@@ -64,10 +64,33 @@ import evrctl as ev
 
 intersphinx_mapping: dict[str, tuple[str, str | None]] = {}
 
-# Examples not (yet) written for sphinx-gallery: they need an rst title in their first
-# docstring, must not read ``__doc__`` (sphinx-gallery executes them with ``__doc__ = ""``)
-# and need a fast mode (``EVRCTL_FAST=1`` or ``--fast``). Remove a name once it is ready.
-NOT_GALLERY_READY = ("touch_demo.py",)
+# Examples not (yet) written for sphinx-gallery are left out of the gallery (and listed
+# on the gallery page's build log): a gallery example needs an rst title in its first
+# docstring (a line underlined with ``=``), must not read ``__doc__`` (sphinx-gallery runs
+# it with ``__doc__ = ""``) and needs a fast mode (``EVRCTL_FAST=1`` or ``--fast``).
+
+
+def _not_gallery_ready(folder: Path) -> tuple[str, ...]:
+    import ast
+
+    skip = []
+    for path in sorted(folder.glob("*.py")):
+        try:
+            doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+        except SyntaxError:
+            doc = ""
+        lines = [ln.rstrip() for ln in doc.strip().splitlines()]
+        titled = len(lines) >= 2 and lines[1] and set(lines[1]) == {"="}
+        fast = "EVRCTL_FAST" in path.read_text() or "--fast" in path.read_text()
+        if not (titled and fast):
+            skip.append(path.name)
+    if skip:
+        print("sphinx-gallery: not gallery-ready (no rst title or no fast mode), skipped: "
+              + ", ".join(skip))
+    return tuple(skip)
+
+
+NOT_GALLERY_READY = _not_gallery_ready(HERE.parent / "examples")
 
 sphinx_gallery_conf = {
     "examples_dirs": str(HERE.parent / "examples"),

@@ -63,7 +63,7 @@ PRESETS: dict[tuple[str, str], dict[str, Any]] = {
             "distance": [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0],
             "tau": [0.05, 0.1, 0.15, 0.2],
             "resolution": [100, 200, 300, 600],
-            "period": [6.0, 8.0, 10.0, 15.0],
+            "oscillation_time": [6.0, 8.0, 10.0, 15.0],
             "gravity": [4.905, 9.81, 14.715, 19.62],
             "gain": [0.5, 1.0, 1.5, 2.0],
         },
@@ -477,6 +477,10 @@ _RUNNERS: dict[str, Callable[[Cell], dict[str, Any]]] = {
 def run_cell(cell: Cell) -> dict[str, Any]:
     """Run one cell; returns its row (never raises: a failure is a row with a status).
 
+    A cell that raised has ``status == "exception"`` and the error in ``message``;
+    :func:`sweep` reports it in the CSV but does not store it as finished, so the next
+    run retries it.
+
     Parameters
     ----------
     cell : Cell
@@ -501,7 +505,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     try:
         with single_threaded_blas():  # the same numbers in every process (see _blas)
             result = _RUNNERS[cell.task](cell)
-    except (EvrError, ValueError, RuntimeError) as exc:
+    except Exception as exc:  # a failed cell is a row; it is not stored as finished
         result = {"status": "exception", "message": f"{type(exc).__name__}: {exc}"}
     row = {"key": cell.key, "task": cell.task, "trial": cell.trial, "seed": cell.seed,
            **cell.params, **result, "elapsed": time.perf_counter() - start}
@@ -678,8 +682,13 @@ def _run_processes(todo: Sequence[Cell], workers: int) -> Iterator[tuple[Cell, d
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods()
-                         else "spawn")
+    ctx: Any
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        # Workers fork from a server that has imported evrctl (and MuJoCo) once.
+        ctx.set_forkserver_preload(["evrctl.sweep", "evrctl.tasks", "mujoco"])
+    else:
+        ctx = mp.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         futures = {pool.submit(run_cell, c): c for c in todo}
         try:
@@ -808,7 +817,8 @@ def sweep(
     with tqdm(total=len(seen), initial=reused, desc=f"sweep {task}", unit="cell",
               disable=not progress, file=sys.stderr, leave=False) as bar:
         for cell, row in stream:
-            _save_row(outdir, cell, row)
+            if row.get("status") != "exception":
+                _save_row(outdir, cell, row)
             rows[cell.key] = row
             bar.update(1)
     ordered = [rows[c.key] for c in cells]

@@ -164,3 +164,12 @@ def test_cell_key_is_stable() -> None:
     b = Cell("touch", {"distance": 1.5, "b": 1.0}, 0, 0)
     assert a.key == b.key
     assert a.key != Cell("touch", {"b": 1.0, "distance": 1.5}, 1, 1).key
+
+
+def test_presets_name_real_parameters() -> None:
+    from evrctl.sweep import PRESETS
+
+    for (task, _name), preset in PRESETS.items():
+        cells = build_cells(task, preset["grid"], one_factor=preset["one_factor"],
+                            trials=preset["trials"], base=preset["base"])
+        assert cells
