@@ -133,8 +133,8 @@ def as_time(t: ArrayLike, name: str = "t", *, min_length: int = 1) -> FloatArray
             raise NonIncreasingTimeError(
                 name,
                 i,
-                f"{name} must be strictly increasing: {name}[{i}] = {float(arr[i])!r} is not greater "
-                f"than {name}[{i - 1}] = {float(arr[i - 1])!r}",
+                f"{name} must be strictly increasing: {name}[{i}] = {float(arr[i])!r} is not "
+                f"greater than {name}[{i - 1}] = {float(arr[i - 1])!r}",
             )
     return arr
 
