@@ -178,8 +178,9 @@ def _width_figure(task: str, grid: Mapping[str, Sequence[Any]],
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    pairs = {"touch": [("target_width", "target_width_true"), ("body_width", "body_width_true")],
-             "clear": [("opening_width", "opening_width_true")]}[task]
+    pairs = {"touch": [("target_width_est", "target_width_true"),
+                       ("body_width_est", "body_width_true")],
+             "clear": [("opening_width_est", "opening_width_true")]}[task]
     column = next((p for p in grid if p != "b"), None)
     if column is None:
         return []
@@ -194,7 +195,7 @@ def _width_figure(task: str, grid: Mapping[str, Sequence[Any]],
             ax.plot([_num(r[column]) for r in sel], [_num(r.get(true)) for r in sel], "-",
                     color="0.6", lw=1)
         ax.set_xlabel(column)
-        ax.set_ylabel(f"{est} (embodied)")
+        ax.set_ylabel(f"{est.removesuffix('_est')} (embodied)")
         ax.legend(fontsize="small")
     fig.tight_layout()
     path = out / f"{task}_widths.png"
@@ -213,8 +214,8 @@ def write_outputs(task: str, grid: Mapping[str, Sequence[Any]],
     >>> import tempfile
     >>> from pathlib import Path
     >>> rows = [{"b": 1.0, "distance": 1.5, "target_width_error_pct": 1.0,
-    ...          "body_width_error_pct": 2.0, "target_width": 0.15, "target_width_true": 0.15,
-    ...          "body_width": 0.19, "body_width_true": 0.191}]
+    ...          "body_width_error_pct": 2.0, "target_width_est": 0.15,
+    ...          "target_width_true": 0.15, "body_width_est": 0.19, "body_width_true": 0.191}]
     >>> files = write_outputs("touch", {"distance": [1.5], "b": [1.0]}, rows,
     ...                       Path(tempfile.mkdtemp()))
     >>> sorted(p.name for p in files)  # doctest: +NORMALIZE_WHITESPACE

@@ -344,14 +344,14 @@ def _touch_cell(cell: Cell) -> dict[str, Any]:
     true_body = (body_width - 2.0 * pan_radius) / b
     return {
         "status": "ok" if ok else f"{left.status}/{right.status}",
-        "target_width": width,
+        "target_width_est": width,
         "target_width_std": 0.5 * math.hypot(left.target_width_std, right.target_width_std),
         "target_width_true": true_width,
         "target_width_error_pct": _rel_err(width, true_width),
-        "body_width": body,
+        "body_width_est": body,
         "body_width_true": true_body,
         "body_width_error_pct": _rel_err(body, true_body),
-        "initial_distance": 0.5 * (left.initial_distance + right.initial_distance),
+        "initial_distance_est": 0.5 * (left.initial_distance + right.initial_distance),
         "excitation_time": max(left.excitation_time, right.excitation_time),
         "contact_speed": 0.5 * (left.contact_speed + right.contact_speed),
     }
@@ -366,18 +366,20 @@ def _clear_cell(cell: Cell) -> dict[str, Any]:
     b = float(plant_kw.get("b", 1.0))
     opening = float(plant_kw.get("opening_width", 0.25))
     body_width = float(plant_kw.get("body_width", 0.254))
-    pan_radius = float(plant_kw.get("pan_radius", 0.0315))
-    task_kw.setdefault("body_width", (body_width - 2.0 * pan_radius) / b)
+    # The decision is tested against the whole body (in embodied units); touching
+    # measures the observable width, smaller by the pan mount's turning radius.
+    task_kw.setdefault("body_width", body_width / b)
     with Rover(seed=cell.seed, **plant_kw) as plant:
         res = clear(plant, seed=cell.seed, **task_kw)
     true = opening / b
     return {
         "status": res.status,
-        "opening_width": _f(res.opening_width),
+        "opening_width_est": _f(res.opening_width),
         "opening_width_std": _f(res.opening_width_std),
         "opening_width_true": true,
         "opening_width_error_pct": _rel_err(_f(res.opening_width), true),
         "fits": bool(res.fits),
+        "fits_true": opening > body_width,
         "passed": bool(res.passed),
         "action": str(res.action),
     }
@@ -494,7 +496,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     Examples
     --------
     >>> row = run_cell(Cell("touch", {"b": 2.0, "distance": 1.5}, 0, 0))
-    >>> row["status"], round(row["target_width"] * 2.0, 2)     # metres = embodied x b
+    >>> row["status"], round(row["target_width_est"] * 2.0, 2)     # metres = embodied x b
     ('ok', 0.15)
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -507,6 +509,8 @@ def run_cell(cell: Cell) -> dict[str, Any]:
             result = _RUNNERS[cell.task](cell)
     except Exception as exc:  # a failed cell is a row; it is not stored as finished
         result = {"status": "exception", "message": f"{type(exc).__name__}: {exc}"}
+    # A result never hides a parameter of the same name.
+    result = {(f"{k}_result" if k in cell.params else k): v for k, v in result.items()}
     row = {"key": cell.key, "task": cell.task, "trial": cell.trial, "seed": cell.seed,
            **cell.params, **result, "elapsed": time.perf_counter() - start}
     return row

@@ -124,8 +124,8 @@ def test_cell_files_are_complete_json(tmp_path: Path) -> None:
     doc = json.loads(path.read_text())
     assert doc["cell"]["key"] == res.cells[0].key == path.stem
     # The estimate is in embodied units: target width 0.15 m / b.
-    assert doc["row"]["target_width"] == pytest.approx(0.15 / 2.0, rel=0.01)
-    assert doc["row"]["body_width"] == pytest.approx(0.191 / 2.0, rel=0.02)
+    assert doc["row"]["target_width_est"] == pytest.approx(0.15 / 2.0, rel=0.01)
+    assert doc["row"]["body_width_est"] == pytest.approx(0.191 / 2.0, rel=0.02)
 
 
 def test_touch_tables_and_figures(tmp_path: Path) -> None:
@@ -173,3 +173,11 @@ def test_presets_name_real_parameters() -> None:
         cells = build_cells(task, preset["grid"], one_factor=preset["one_factor"],
                             trials=preset["trials"], base=preset["base"])
         assert cells
+
+
+def test_parameters_are_not_overwritten_by_estimates(tmp_path: Path) -> None:
+    res = sweep("touch", {"target_width": [0.075]}, base={"distance": 1.5, "b": 1.0},
+                out=tmp_path, progress=False, figures=False)
+    row = res.rows[0]
+    assert row["target_width"] == 0.075
+    assert row["target_width_est"] == pytest.approx(0.075, rel=0.01)
