@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -21,16 +22,19 @@ import time
 PAPER = {"projected": 2.4, "image": 81.0}
 
 
-def cli_time(render: str) -> tuple[float, dict[str, object]]:
+def cli_time(render: str) -> tuple[float, float, dict[str, object]]:
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "egl")
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "evrctl.cli", "jump", "--render", render,
                           "--json", "--no-progress"], capture_output=True, text=True,
                          env=env, check=False)
     wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     data = json.loads(out.stdout) if out.stdout.strip().startswith("{") else {}
-    return wall, data
+    return wall, cpu, data
 
 
 def main() -> None:
@@ -39,19 +43,23 @@ def main() -> None:
     a = ap.parse_args()
     for render in ("projected", "image"):
         walls = []
+        cpus = []
         task = []
         aims = []
         for _ in range(a.repeat if render == "projected" else 1):
-            w, d = cli_time(render)
+            w, c, d = cli_time(render)
             walls.append(w)
+            cpus.append(c)
             timing = d.get("timing", {}) if isinstance(d, dict) else {}
             task.append(float(timing.get("wall_time", float("nan"))))  # type: ignore[union-attr]
             out = d.get("outcome") or {}
             aims.append((out.get("landing") or {}).get("aim_error"))  # type: ignore[union-attr]
         best = min(walls)
-        print(f"{render:>9s}: evrctl jump {best:6.2f} s wall (task {min(task):6.2f} s), "
-              f"paper {PAPER[render]:5.1f} s -> {PAPER[render] / best:5.1f}x faster; "
-              f"aim errors {aims}")
+        cpu = min(cpus)
+        print(f"{render:>9s}: evrctl jump {best:6.2f} s wall, {cpu:6.2f} s CPU (task "
+              f"{min(task):6.2f} s wall); paper {PAPER[render]:5.1f} s -> "
+              f"{PAPER[render] / best:5.1f}x (wall), {PAPER[render] / cpu:5.1f}x (CPU); "
+              f"load average {os.getloadavg()[0]:.1f}; aim errors {aims}")
 
 
 if __name__ == "__main__":

@@ -64,6 +64,29 @@ phase, a lift or top that is never seen, a non-exciting oscillation
 launch (:class:`~evrctl.exceptions.InfeasibleJump`) or a plant error end the task: zero
 command, legs off, and a result with ``status`` and ``message`` -- never a traceback.
 
+Command line and JSON schema
+----------------------------
+``evrctl jump`` runs this task on :class:`~evrctl.hardware.MujocoJumper` (image render by
+default, ``MUJOCO_GL=egl`` set when unset) and prints a short report; ``--plot FILE.png``
+writes :meth:`JumpResult.plot`; exit code 0 on success, 1 on a miss or a safe abort, 2 on
+bad arguments. ``--json`` prints one object, schema ``"evrctl.jump/1"`` (stable keys):
+
+* ``inputs``: ``distance gravity tau gain resolution fps render seed oscillation_period
+  frequency test_hop model``;
+* ``status``, ``message``, ``stroke`` (multiples of ``d``);
+* ``lift``: ``hover g_over_d distance t_lift`` (first, rough scale);
+* ``estimates``: ``distance``, ``gravity``, ``tau`` each ``{"value", "std"}`` (1-sigma,
+  embodied units), ``fit_percent``, ``model``;
+* ``rounds``: adaptive-excitation rounds (``amplitude frequency distance distance_std
+  relative_std t_start t_end``); ``test_hops``: :class:`HopMeasurement` fields;
+* ``plan``: ``angle`` (rad), ``v_launch``, ``v_launch_identified``, ``stroke``, ``bias``,
+  ``flight_time``, ``duration``, ``peak_u``, ``solver``;
+* ``outcome``: ``landed``, ``success``, ``landing.position`` (m, camera at first foot
+  contact), ``landing.aim_error`` (fraction of the distance, + = long),
+  ``landing.surface``, ``distance``, ``truth``, ``errors`` (relative estimate errors);
+  ``success`` is repeated at top level;
+* ``phases``: ``[{"name", "t_start", "t_end"}]``; ``timing``: ``sim_time wall_time``.
+
 Examples
 --------
 >>> from evrctl.hardware import MujocoJumper
