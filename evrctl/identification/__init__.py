@@ -21,6 +21,12 @@ from evrctl.identification.impulse import (
     multisine_excitation,
 )
 from evrctl.identification.streaming import SlidingWindowEstimator
+from evrctl.identification.velocity_loop import (
+    VelocityLoopEstimate,
+    fit_velocity_loop,
+    velocity_loop_displacement,
+    velocity_loop_velocity,
+)
 
 __all__ = [
     "EmbodiedEstimate",
@@ -31,13 +37,17 @@ __all__ = [
     "ImpulseStd",
     "SlidingFit",
     "SlidingWindowEstimator",
+    "VelocityLoopEstimate",
     "default_jump_basis",
     "excitation",
     "excitation_signal",
     "fit_biased",
     "fit_impulse_response",
     "fit_unbiased",
+    "fit_velocity_loop",
     "impulse_excitation",
     "multisine_excitation",
     "sliding_fit",
+    "velocity_loop_displacement",
+    "velocity_loop_velocity",
 ]

@@ -977,9 +977,11 @@ def _chol3_solve(
 def sliding_fit(
     t: ArrayLike,
     phi: ArrayLike,
-    u: ArrayLike,
+    u: ArrayLike | None = None,
     t_u: ArrayLike | None = None,
     *,
+    regressor: ArrayLike | None = None,
+    regressor_rate: ArrayLike | None = None,
     window: float = 3.0,
     method: Method = "unbiased",
     min_sample_ratio: float = 0.95,
@@ -1008,7 +1010,19 @@ def sliding_fit(
     Parameters
     ----------
     t, phi, u, t_u, hold, max_dropped
-        As :func:`fit_unbiased`; one axis only (``phi`` of shape ``(N,)``).
+        As :func:`fit_unbiased`; one axis only (``phi`` of shape ``(N,)``). ``u`` may be
+        omitted when ``regressor`` is given.
+    regressor : array_like, shape (N,), optional
+        A precomputed global regressor ``X(t)`` at the frame times, used instead of
+        ``∬u`` (e.g. :func:`~evrctl.identification.velocity_loop.velocity_loop_displacement`,
+        any origin). Re-anchoring at a window's origin ``t0`` changes it only by
+        ``X(t0) + X'(t0) (t - t0)``, a function linear in ``t`` that the free offset and
+        slope absorb, so every window fit is exact; only the reported ``x`` and ``v`` at
+        the frame need the regressor's value and slope there.
+    regressor_rate : array_like, shape (N,), optional
+        ``X'(t)`` at the frame times (exact velocities per unit gain); default
+        ``numpy.gradient(regressor, t)`` (affects only ``v`` and, slightly, the
+        excitation figure).
     window : float
         Window length (s).
     method : {"unbiased", "biased"}
@@ -1036,6 +1050,10 @@ def sliding_fit(
     >>> x_end = 1.5 + double_integral(t, u, [t[-1]], t0=0.0)[0, 0]
     >>> bool(np.isclose(sf.x_over_b[-1], x_end, rtol=1e-9))
     True
+    >>> X = double_integral(t, u, t, t0=0.0)[0] + 7.0 * t     # any global regressor
+    >>> sr = sliding_fit(t, phi, regressor=X, window=3.0)
+    >>> bool(np.allclose(sr.b_over_d[sr.valid], sf.b_over_d[sf.valid], rtol=1e-9))
+    True
     """
     if method not in ("unbiased", "biased"):
         raise ArgumentError(
@@ -1053,6 +1071,17 @@ def sliding_fit(
         )
     thr = _check_threshold(threshold)
     t_all = as_time(t, "t")
+    if (u is None) == (regressor is None):
+        raise ArgumentError("regressor", None, "give exactly one of u and regressor")
+    if regressor is not None:  # validated here; u is then a zero placeholder
+        reg = as_signals(regressor, t_all.size, "regressor")[0]
+        rate_x = (
+            np.gradient(reg, t_all) if t_all.size > 1 else np.zeros_like(reg)
+        ) if regressor_rate is None else as_signals(regressor_rate, t_all.size,
+                                                     "regressor_rate")[0]
+        u = np.zeros(t_all.size)
+        t_u = None
+    assert u is not None
     tt, ph, tu, uu, _ = _prepare(t_all, phi, u, t_u, hold, max_dropped)
     if ph.shape[0] != 1:
         raise ShapeError("phi", None, "sliding_fit fits one axis; phi must be 1-D")
@@ -1074,7 +1103,15 @@ def sliding_fit(
     B = max(4 * int(n_w.max()) if n else 1, 1)
     nb = -(-n // B)
     NP = nb * B
-    d1, d2, nzc = _frame_increments(tu, uu, tt, hold)
+    if regressor is None:
+        d1, d2, nzc = _frame_increments(tu, uu, tt, hold)
+    else:  # increments that make the block recursion reproduce X re-anchored
+        xk, rk = reg[keep], rate_x[keep]
+        d1 = np.zeros(n)
+        d2 = np.zeros(n)
+        d1[1:] = np.diff(rk)
+        d2[1:] = np.diff(xk) - rk[:-1] * np.diff(tt)
+        nzc = ((d1 != 0) | (d2 != 0)).astype(np.int64)
 
     def blk(x: FloatArray) -> FloatArray:
         out = np.zeros(NP)
