@@ -693,15 +693,21 @@ def _run_processes(todo: Sequence[Cell], workers: int) -> Iterator[tuple[Cell, d
         ctx.set_forkserver_preload(["evrctl.sweep", "evrctl.tasks", "mujoco"])
     else:
         ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {pool.submit(run_cell, c): c for c in todo}
-        try:
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    futures = {pool.submit(run_cell, c): c for c in todo}
+    interrupted = True
+    try:
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+        interrupted = False
+    finally:
+        if interrupted:  # Ctrl-C or an error: drop queued cells, stop the running ones
+            workers_ = list(getattr(pool, "_processes", {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in workers_:
+                proc.terminate()
+        else:
+            pool.shutdown(wait=True)
 
 
 def _run_dask(todo: Sequence[Cell], address: str) -> Iterator[tuple[Cell, dict[str, Any]]]:
