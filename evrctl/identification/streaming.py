@@ -71,6 +71,8 @@ __all__ = ["SlidingWindowEstimator"]
 
 _NAN = float("nan")
 _ZERO10 = (0.0,) * 10
+_new = object.__new__
+_setattr = object.__setattr__
 
 
 def _bil(
@@ -150,6 +152,21 @@ def _chol3_inverse(f: tuple[float, ...]) -> tuple[float, ...]:
     return (i00, i01, i02, i11, i12, i22)
 
 
+def _inverse_from_correlation(
+    a: float, b: float, c: float, det: float, q0: float, q1: float, q2: float
+) -> tuple[float, ...]:
+    """Inverse (i00, i01, i02, i11, i12, i22) of ``D C D`` with ``D = diag(q)`` and ``C`` the
+    unit-diagonal correlation matrix ``[[1, a, b], [a, 1, c], [b, c, 1]]`` (adjugate / det)."""
+    return (
+        (1.0 - c * c) / (det * q0 * q0),
+        (b * c - a) / (det * q0 * q1),
+        (a * c - b) / (det * q0 * q2),
+        (1.0 - b * b) / (det * q1 * q1),
+        (a * b - c) / (det * q1 * q2),
+        (1.0 - a * a) / (det * q2 * q2),
+    )
+
+
 def _materialise(
     unbiased: bool,
     s_nat: float,
@@ -157,11 +174,34 @@ def _materialise(
     V_nat: float,
     s2: float,
     inv: tuple[float, ...],
-    Mrows: tuple[tuple[float, float, float], ...],
-    ex: tuple[float, float, float, float, float, float, int, float],
-) -> tuple[EstimateStd, ExcitationReport, np.ndarray]:
-    """The uncertainty, excitation report and covariance of a streaming estimate."""
-    inv = _chol3_inverse(inv)
+    m: tuple[float, ...],
+    ex: tuple[float, float, float, float, int, float],
+    rss_phi: float,
+    n: int,
+    sst: float,
+) -> dict[str, object]:
+    """The deferred fields of a streaming estimate: ``std``, ``excitation``,
+    ``covariance``, ``residual_rms`` and ``fit_percent``.
+
+    ``inv`` is ``(A^T A)^{-1}`` of the solved parameters, either as the :func:`_chol3`
+    factors (8 entries) or as the arguments of :func:`_inverse_from_correlation` (7
+    entries); ``m`` gives the map from the solved parameters to ``[b/d, x/d, v/d]`` at
+    ``t_ref`` (unbiased: ``(t_ref - t_m, h_2(t_ref), I_1(t_ref) - I_1(t_m))``) or to
+    ``[d/b, x/b, v/b]`` (biased: ``(Phi_block, t_ref - t_block)``); ``ex`` holds the
+    correlations of the excitation Gram, the threshold, the frame count and the
+    excitation origin.
+    """
+    if len(inv) == 7:
+        inv = _inverse_from_correlation(*inv)
+    else:
+        inv = _chol3_inverse(inv)
+    Mrows: tuple[tuple[float, float, float], ...]
+    if unbiased:
+        dte, h2e, dv = m
+        Mrows = ((0.0, 0.0, 1.0), (1.0, dte, h2e), (0.0, 1.0, dv))
+    else:
+        y0, tle = m
+        Mrows = ((1.0, 0.0, 0.0), (y0, -1.0, -tle), (0.0, 0.0, -1.0))
     r_s, r_x, r_v = Mrows
     c00, c01, c02 = s2 * _bil(r_s, r_s, inv), s2 * _bil(r_s, r_x, inv), s2 * _bil(r_s, r_v, inv)
     c11, c12, c22 = s2 * _bil(r_x, r_x, inv), s2 * _bil(r_x, r_v, inv), s2 * _bil(r_v, r_v, inv)
@@ -181,33 +221,61 @@ def _materialise(
         std = EstimateStd(sd_s, sd_inv, sd_X, sd_V, sd_Xr, sd_Vr)
     else:
         std = EstimateStd(sd_inv, sd_s, sd_Xr, sd_Vr, sd_X, sd_V)
-    a, b, c, lam, lmax, thr, n, t0 = ex
+    a, b, c, thr, n_ex, t0 = ex
+    lam, lmax = _min_eig_unit3(a, b, c)
+    lam = max(lam, 0.0)
     rep = ExcitationReport(
         gram=np.array([[1.0, a, b], [a, 1.0, c], [b, c, 1.0]]),
         min_eigenvalue=lam,
         condition_number=lmax / lam if lam > 0 else math.inf,
         threshold=thr,
         ok=True,
-        n_samples=n,
+        n_samples=n_ex,
         min_samples=4,
         t0=t0,
     )
-    return std, rep, cov
+    return {
+        "std": std,
+        "excitation": rep,
+        "covariance": cov,
+        "residual_rms": math.sqrt(rss_phi / n),
+        "fit_percent": 100.0 * (1.0 - math.sqrt(rss_phi / sst)) if sst > 0 else _NAN,
+    }
+
+
+_LAZY_FIELDS = frozenset(("std", "excitation", "covariance", "residual_rms", "fit_percent"))
 
 
 class _StreamingEstimate(EmbodiedEstimate):
-    """An :class:`EmbodiedEstimate` whose ``std``, ``excitation`` and ``covariance`` are
-    computed on first access (a control loop that only reads the state pays nothing for
-    them). It is an ``EmbodiedEstimate`` in every other respect."""
+    """An :class:`EmbodiedEstimate` whose diagnostics (``std``, ``excitation``,
+    ``covariance``, ``residual_rms``, ``fit_percent``) are computed on first access (a
+    control loop that only reads the state pays nothing for them). It is an
+    ``EmbodiedEstimate`` in every other respect.
+
+    Built by :meth:`SlidingWindowEstimator.estimate` through :func:`_fast_estimate`
+    (``object.__new__`` and one instance dictionary, skipping the frozen ``__init__``);
+    fields that are the same for every streaming estimate of one configuration
+    (``method``, ``n_axes``, the absent command record, ``hold="zoh"``) are class
+    attributes of the two concrete subclasses rather than instance entries.
+    """
 
     def __getattr__(self, name: str) -> object:
-        if name in ("std", "excitation", "covariance"):
+        if name in _LAZY_FIELDS:
             d = self.__dict__
-            lazy = d.pop("_lazy", None)
+            lazy = d.get("_lazy")
             if lazy is not None:
-                d["std"], d["excitation"], d["covariance"] = _materialise(*lazy)
+                d.update(_materialise(*lazy))
+                del d["_lazy"]
                 return d[name]
         raise AttributeError(name)
+
+
+class _StreamingUnbiased(_StreamingEstimate):
+    method = "unbiased"
+
+
+class _StreamingBiased(_StreamingEstimate):
+    method = "biased"
 
 
 class SlidingWindowEstimator:
@@ -276,9 +344,14 @@ class SlidingWindowEstimator:
                 )
         self.window = w
         self.method = method
+        self._unbiased = method == "unbiased"
+        self._etype: type[_StreamingEstimate] = (
+            _StreamingUnbiased if method == "unbiased" else _StreamingBiased
+        )
         self.min_sample_ratio = r
         self.expected_rate = None if expected_rate is None else float(expected_rate)
         self.hold = hold
+        self._zoh = hold == "zoh"
         self.threshold = _check_threshold(threshold)
         self._wthr = w * (1.0 - WINDOW_RTOL)
         self.reset()
@@ -318,7 +391,7 @@ class SlidingWindowEstimator:
         self._cs = 0
         self._dropped: deque[float] = deque()
         self._intervals: list[float] = []
-        self._last_t: float | None = None
+        self._collect = True  # still measuring the first 64 frame intervals
         self._cache: EmbodiedEstimate | None = None
         self._dirty = True
         self.n_frames = 0
@@ -349,7 +422,7 @@ class SlidingWindowEstimator:
         """
         tt = float(t)
         uu = float(u)
-        if not (math.isfinite(tt) and math.isfinite(uu)):
+        if tt - tt != 0.0 or uu - uu != 0.0:  # inf or nan (cheaper than math.isfinite)
             raise NonFiniteError(
                 "u" if math.isfinite(tt) else "t", None, f"control sample ({t}, {u}) is not finite"
             )
@@ -368,10 +441,10 @@ class SlidingWindowEstimator:
         self._t_last_knot = tt
         self.n_controls += 1
         pend = self._pending
-        while pend and pend[0][0] <= tt:
-            tf, ph = pend.popleft()
-            self._integrate_to(tf)
-            self._record(tf, ph)
+        if pend:
+            while pend and pend[0][0] <= tt:
+                tf, ph = pend.popleft()
+                self._ingest(tf, ph)
 
     def add_frame(self, t: float, phi: float | None) -> None:
         """Add a camera measurement ``Phi_W`` at time ``t`` (None/NaN = dropped frame).
@@ -394,28 +467,32 @@ class SlidingWindowEstimator:
         2
         """
         tt = float(t)
-        if not math.isfinite(tt):
+        if tt - tt != 0.0:  # inf or nan
             raise NonFiniteError("t", None, f"frame time {t!r} is not finite")
-        if tt <= self._t_last_frame:
+        last = self._t_last_frame
+        if tt <= last:
             raise NonIncreasingTimeError(
-                "t", None, f"frame times must increase: {tt!r} after {self._t_last_frame!r}"
+                "t", None, f"frame times must increase: {tt!r} after {last!r}"
             )
-        if self._last_t is not None and len(self._intervals) < 64:
-            self._intervals.append(tt - self._last_t)
-        self._last_t = tt
+        if self._collect and self.n_frames:
+            iv = self._intervals
+            iv.append(tt - last)
+            if len(iv) >= 64:
+                self._collect = False
         self._t_last_frame = tt
         self.n_frames += 1
         self._dirty = True
-        if phi is None or not math.isfinite(float(phi)):
+        if phi is None:
             self._dropped.append(tt)
             return
         ph = float(phi)
-        if tt <= self._t_last_knot and not self._pending:
-            # the command history up to tt is known
-            self._integrate_to(tt)
-            self._record(tt, ph)
-        else:
+        if ph - ph != 0.0:  # inf or nan: a dropped frame
+            self._dropped.append(tt)
+            return
+        if tt > self._t_last_knot or self._pending:
             self._pending.append((tt, ph))
+            return
+        self._ingest(tt, ph)  # the command history up to tt is known
 
     # ------------------------------------------------------------------ internals
     def _integrate_to(self, t: float) -> None:
@@ -480,7 +557,63 @@ class SlidingWindowEstimator:
             self._nz += 1
         self._tc = t
 
+    def _ingest(self, t: float, phi: float) -> None:
+        """Integrate the command chain to frame time ``t`` and record the frame.
+
+        The per-frame hot path: with ZOH and a running chain, the exact piecewise-constant
+        increments and the block's cumulative sums are inlined here (plain floats)."""
+        tc = self._tc
+        if tc is None or not self._zoh or t - self._T0 >= self.window:
+            self._integrate_to(t)
+            self._record(t, phi)
+            return
+        knots = self._knots
+        i1, i2, nz, uk = self._i1, self._i2, self._nz, self._uk
+        while knots and knots[0][0] <= t:
+            tn, un = knots.popleft()
+            L = tn - tc
+            if L > 0.0:
+                i2 += L * (i1 + 0.5 * L * uk)
+                i1 += L * uk
+                if uk != 0.0:
+                    nz += 1
+                tc = tn
+            self._tk = tn
+            uk = un
+        L = t - tc
+        if L > 0.0:
+            i2 += L * (i1 + 0.5 * L * uk)
+            i1 += L * uk
+            if uk != 0.0:
+                nz += 1
+        self._tc, self._i1, self._i2, self._nz, self._uk = t, i1, i2, nz, uk
+        self._t_done = t
+        self._dirty = True
+        tl = t - self._T0
+        yl = phi - self._Y0
+        self._cur.append((t, tl, i1, i2, yl, nz))
+        ccum = self._ccum
+        if ccum:
+            c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = ccum[-1]
+            ccum.append(
+                (
+                    c0 + 1.0,
+                    c1 + tl,
+                    c2 + i2,
+                    c3 + yl,
+                    c4 + tl * tl,
+                    c5 + tl * i2,
+                    c6 + tl * yl,
+                    c7 + i2 * i2,
+                    c8 + i2 * yl,
+                    c9 + yl * yl,
+                )
+            )
+        else:
+            ccum.append((1.0, tl, i2, yl, tl * tl, tl * i2, tl * yl, i2 * i2, i2 * yl, yl * yl))
+
     def _record(self, t: float, phi: float) -> None:
+        """Append an integrated frame to the current block and its cumulative sums."""
         self._t_done = t
         self._dirty = True
         if self._tc is None:
@@ -490,23 +623,26 @@ class SlidingWindowEstimator:
         tl = t - self._T0
         yl = phi - self._Y0
         i2 = self._i2
-        rec = (t, tl, self._i1, i2, yl, self._nz)
-        self._cur.append(rec)
-        c = self._ccum[-1] if self._ccum else _ZERO10
-        self._ccum.append(
-            (
-                c[0] + 1.0,
-                c[1] + tl,
-                c[2] + i2,
-                c[3] + yl,
-                c[4] + tl * tl,
-                c[5] + tl * i2,
-                c[6] + tl * yl,
-                c[7] + i2 * i2,
-                c[8] + i2 * yl,
-                c[9] + yl * yl,
+        self._cur.append((t, tl, self._i1, i2, yl, self._nz))
+        ccum = self._ccum
+        if ccum:
+            c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = ccum[-1]
+            ccum.append(
+                (
+                    c0 + 1.0,
+                    c1 + tl,
+                    c2 + i2,
+                    c3 + yl,
+                    c4 + tl * tl,
+                    c5 + tl * i2,
+                    c6 + tl * yl,
+                    c7 + i2 * i2,
+                    c8 + i2 * yl,
+                    c9 + yl * yl,
+                )
             )
-        )
+        else:
+            ccum.append((1.0, tl, i2, yl, tl * tl, tl * i2, tl * yl, i2 * i2, i2 * yl, yl * yl))
 
     def _start_first(self, t: float, phi: float) -> None:
         self._tc = t
@@ -578,192 +714,205 @@ class SlidingWindowEstimator:
         True
         """
         try:
-            return self._estimate()
-        except (ArithmeticError, ValueError):  # pragma: no cover - defensive
-            return None
-
-    def _estimate(self) -> EmbodiedEstimate | None:
-        if self.hold == "zoh" and self._pending:
-            while self._pending:
-                tf, ph = self._pending.popleft()
-                self._integrate_to(tf)
-                self._record(tf, ph)
-        if not self._dirty:
-            return self._cache
-        self._dirty = False
-        self._cache = None
-        cur = self._cur
-        if not cur:
-            return None
-        t_e = cur[-1][0]
-        thr = t_e - self._wthr
-        prev = self._prev
-        ps = self._ps
-        npv = len(prev)
-        while ps < npv and prev[ps][0] <= thr:
-            ps += 1
-        self._ps = ps
-        cs = self._cs
-        if ps >= npv:
-            while cs < len(cur) and cur[cs][0] <= thr:
-                cs += 1
-            self._cs = cs
-        c = self._ccum[-1]
-        if ps < npv:
-            p = self._psuf[ps]
-            S = list(map(_add, c, p))
-            first = prev[ps]
-        else:
-            if cs > 0:
-                o = self._ccum[cs - 1]
-                S = list(map(_sub, c, o))
+            pend = self._pending
+            if pend and self._zoh:
+                while pend:
+                    tf, ph = pend.popleft()
+                    self._ingest(tf, ph)
+            if not self._dirty:
+                return self._cache
+            self._dirty = False
+            self._cache = None
+            cur = self._cur
+            if not cur:
+                return None
+            last = cur[-1]
+            t_e = last[0]
+            thr = t_e - self._wthr
+            prev = self._prev
+            ps = self._ps
+            npv = len(prev)
+            while ps < npv and prev[ps][0] <= thr:
+                ps += 1
+            self._ps = ps
+            cs = self._cs
+            ccum = self._ccum
+            ncur = len(cur)
+            # window sums: suffix of the previous block (mapped) + the current block so far
+            if ps < npv:
+                (s00, s01, s02, s03, s11, s12, s13, s22, s23, s33) = map(
+                    _add, ccum[-1], self._psuf[ps]
+                )
+                first = prev[ps]
+                n = npv - ps + ncur
             else:
-                S = list(c)
-            first = cur[cs]
-        n = int(S[0] + 0.5)
-        need = self._need
-        if need is None:
-            rate = self.rate
-            need = 4
-            if math.isfinite(rate):
-                need = max(math.ceil(self.min_sample_ratio * self.window * rate - 1e-9), 4)
-            if self.expected_rate is not None or len(self._intervals) >= 64:
-                self._need = need
-        dq = self._dropped
-        while dq and dq[0] <= thr:
-            dq.popleft()
-        n_drop = 0
-        for x in dq:
-            if x > t_e:
-                break
-            n_drop += 1
-        if n < need:
-            return None
-        t_latest = self._t_last_frame
-        if t_latest > t_e:
-            # frames were lost (or are pending) after t_e: the window ending at the latest
-            # frame must still hold enough frames
-            thr2 = t_latest - self._wthr
-            gone = 0
-            j = ps
-            while j < npv and prev[j][0] <= thr2:
-                gone += 1
-                j += 1
-            if j >= npv:
-                j = cs if ps >= npv else 0
-                while j < len(cur) and cur[j][0] <= thr2:
+                while cs < ncur and cur[cs][0] <= thr:
+                    cs += 1
+                self._cs = cs
+                if cs > 0:
+                    (s00, s01, s02, s03, s11, s12, s13, s22, s23, s33) = map(
+                        _sub, ccum[-1], ccum[cs - 1]
+                    )
+                else:
+                    (s00, s01, s02, s03, s11, s12, s13, s22, s23, s33) = ccum[-1]
+                first = cur[cs]
+                n = ncur - cs
+            need = self._need
+            if need is None:
+                rate = self.rate
+                need = 4
+                if math.isfinite(rate):
+                    need = max(math.ceil(self.min_sample_ratio * self.window * rate - 1e-9), 4)
+                if self.expected_rate is not None or not self._collect:
+                    self._need = need
+            n_drop = 0
+            dq = self._dropped
+            if dq:
+                while dq and dq[0] <= thr:
+                    dq.popleft()
+                for x in dq:
+                    if x > t_e:
+                        break
+                    n_drop += 1
+            if n < need:
+                return None
+            t_latest = self._t_last_frame
+            if t_latest > t_e:
+                # frames were lost (or are pending) after t_e: the window ending at the latest
+                # frame must still hold enough frames
+                thr2 = t_latest - self._wthr
+                gone = 0
+                j = ps
+                while j < npv and prev[j][0] <= thr2:
                     gone += 1
                     j += 1
-            if n - gone + len(self._pending) < need:
+                if j >= npv:
+                    j = cs if ps >= npv else 0
+                    while j < ncur and cur[j][0] <= thr2:
+                        gone += 1
+                        j += 1
+                if n - gone + len(pend) < need:
+                    return None
+            if last[5] - first[5] <= 0:
+                return None  # the command is identically zero over the window: not exciting
+            # middle frame of the window (excitation origin), in current coordinates
+            j = (n - 1) // 2
+            if ps < npv:
+                mrec = prev[ps + j] if j < npv - ps else cur[j - (npv - ps)]
+            else:
+                mrec = cur[cs + j]
+            tm, i1m, i2m = mrec[1], mrec[2], mrec[3]
+            # Gram of h = [1, t - tm, I2 - i2m - i1m (t - tm)] = Tm A Tm^T, and Tm A^T phi
+            k20 = i1m * tm - i2m
+            g10 = s01 - tm * s00
+            g11 = s11 - 2.0 * tm * s01 + tm * tm * s00
+            r0 = k20 * s00 - i1m * s01 + s02  # row 2 of Tm times A, column 0
+            r1 = k20 * s01 - i1m * s11 + s12
+            g21 = r1 - tm * r0
+            g22 = k20 * r0 - i1m * r1 + k20 * s02 - i1m * s12 + s22
+            if g11 <= 0.0 or g22 <= 0.0:
                 return None
-        # middle frame of the window (excitation origin), in current coordinates
-        j = (n - 1) // 2
-        if ps < npv:
-            mrec = prev[ps + j] if j < npv - ps else cur[j - (npv - ps)]
-        else:
-            mrec = cur[cs + j]
-        moving = (cur[-1][5] - first[5]) > 0
-        s00, s01, s02, s03, s11, s12, s13, s22, s23, s33 = S
-        tm, i1m, i2m = mrec[1], mrec[2], mrec[3]
-        # Gram of [1, t - tm, I2 - i2m - i1m (t - tm)] = Tm A Tm^T
-        k20 = i1m * tm - i2m
-        g00 = s00
-        g10 = s01 - tm * s00
-        g11 = s11 - 2 * tm * s01 + tm * tm * s00
-        r0 = k20 * s00 - i1m * s01 + s02  # row 2 of Tm times A, column 0
-        r1 = k20 * s01 - i1m * s11 + s12
-        r2 = k20 * s02 - i1m * s12 + s22
-        g20 = r0
-        g21 = r1 - tm * r0
-        g22 = k20 * r0 - i1m * r1 + r2
-        lam, lmax = 0.0, 1.0
-        if moving and g22 > 0.0 and g11 > 0.0:
-            q0 = math.sqrt(g00)
+            q0 = math.sqrt(s00)
             q1 = math.sqrt(g11)
             q2 = math.sqrt(g22)
-            a, b, cc = g10 / (q0 * q1), g20 / (q0 * q2), g21 / (q1 * q2)
-            lam, lmax = _min_eig_unit3(a, b, cc)
-        else:
-            a = b = cc = 0.0
-        lam = max(lam, 0.0)
-        ok = moving and lam >= self.threshold
-        if not ok:
+            # unit-diagonal (correlation) form of the Gram: the excitation matrix
+            a = g10 / (q0 * q1)
+            b = r0 / (q0 * q2)
+            cc = g21 / (q1 * q2)
+            det = 1.0 + 2.0 * a * b * cc - a * a - b * b - cc * cc
+            if det <= 0.0:
+                return None
+            ex_thr = self.threshold
+            # the minimum eigenvalue is >= 4 det / 9 (the other two sum to <= 3): only windows
+            # near the threshold need the closed-form eigenvalue here
+            if 4.0 * det < 9.0 * ex_thr and not _min_eig_unit3(a, b, cc)[0] >= ex_thr:
+                return None
+            tle, i1e, i2e = last[1], last[2], last[3]
+            Y0 = self._Y0
+            unbiased = self._unbiased
+            if unbiased:
+                # eq. (embodieddoubleintestunbiased) in the well-conditioned centred basis h:
+                # D C D p = Tm A^T phi, solved by the adjugate of the correlation matrix C
+                rh0 = s03
+                rh1 = s13 - tm * s03
+                rh2 = k20 * s03 - i1m * s13 + s23
+                z0 = rh0 / q0
+                z1 = rh1 / q1
+                z2 = rh2 / q2
+                m01 = b * cc - a
+                m02 = a * cc - b
+                m12 = a * b - cc
+                p0 = ((1.0 - cc * cc) * z0 + m01 * z1 + m02 * z2) / (det * q0)
+                p1 = (m01 * z0 + (1.0 - b * b) * z1 + m12 * z2) / (det * q1)
+                s_nat = (m02 * z0 + m12 * z1 + (1.0 - a * a) * z2) / (det * q2)
+                rss = s33 - (p0 * rh0 + p1 * rh1 + s_nat * rh2)
+                if rss < 0.0:
+                    rss = 0.0
+                dte = tle - tm
+                h2e = i2e - i2m - i1m * dte
+                dv = i1e - i1m
+                X_nat = p0 + p1 * dte + s_nat * h2e + Y0
+                V_nat = p1 + s_nat * dv
+                # parameters at t_e: [beta, X, V] = M p, M from (dte, h2e, dv)
+                m: tuple[float, ...] = (dte, h2e, dv)
+                inv: tuple[float, ...] = (a, b, cc, det, q0, q1, q2)
+                rss_phi = rss
+                bod = s_nat
+                dob = 1.0 / s_nat
+                xod, vod = X_nat, V_nat
+                xob, vob = X_nat * dob, V_nat * dob
+            else:
+                # eq. (embodieddoubleintest): regress I2 on [phi, 1, t]
+                sol = _chol3(s33, s03, s13, s00, s01, s11, s23, s02, s12)
+                if sol is None:
+                    return None
+                (delta, k0, k1), inv = sol
+                rss = max(s22 - (delta * s23 + k0 * s02 + k1 * s12), 0.0)
+                V_nat = i1e - k1
+                X_nat = delta * Y0 + V_nat * tle + i2e - i1e * tle - k0
+                # [delta, q0, q1] = M [delta, k0, k1] + const, M from (Y0, tle)
+                m = (Y0, tle)
+                s_nat = delta
+                rss_phi = rss / (delta * delta)
+                dob = s_nat
+                bod = 1.0 / s_nat
+                xob, vob = X_nat, V_nat
+                xod, vod = X_nat * bod, V_nat * bod
+            dof = n - 3
+            est = _new(self._etype)  # hot path: skip the frozen __init__ (see _StreamingEstimate)
+            d = {
+                "b_over_d": bod,
+                "d_over_b": dob,
+                "x0_over_d": xod,
+                "v0_over_d": vod,
+                "x0_over_b": xob,
+                "v0_over_b": vob,
+                "t_ref": t_e,
+                "n_samples": n,
+                "n_dropped": n_drop,
+                "t_start": first[0],
+                "t_end": t_e,
+                "_lazy": (
+                    unbiased,
+                    s_nat,
+                    X_nat,
+                    V_nat,
+                    rss / dof if dof > 0 else _NAN,
+                    inv,
+                    m,
+                    (a, b, cc, ex_thr, n, mrec[0]),
+                    rss_phi,
+                    n,
+                    s33 - s03 * s03 / s00,
+                ),
+            }
+            if not self._zoh:
+                d["hold"] = self.hold
+            _setattr(est, "__dict__", d)
+            self._cache = est
+            return est
+        except (ArithmeticError, ValueError):  # pragma: no cover - defensive
             return None
-        last = cur[-1]
-        tle, i1e, i2e = last[1], last[2], last[3]
-        dof = n - 3
-        if self.method == "unbiased":
-            sol = _chol3(s00, s01, s02, s11, s12, s22, s03, s13, s23)
-            if sol is None:
-                return None
-            (c0, c1, beta), inv = sol
-            rss = max(s33 - (c0 * s03 + c1 * s13 + beta * s23), 0.0)
-            X = c0 + c1 * tle + beta * i2e + self._Y0
-            V = c1 + beta * i1e
-            # parameters at t_e: [beta, X, V] = M [c0, c1, beta]
-            Mrows = ((0.0, 0.0, 1.0), (1.0, tle, i2e), (0.0, 1.0, i1e))
-            s_nat = beta
-            X_nat, V_nat = X, V
-            rss_phi = rss
-        else:
-            # regress I2 on [phi, 1, t]
-            sol = _chol3(s33, s03, s13, s00, s01, s11, s23, s02, s12)
-            if sol is None:
-                return None
-            (delta, k0, k1), inv = sol
-            rss = max(s22 - (delta * s23 + k0 * s02 + k1 * s12), 0.0)
-            q1 = i1e - k1
-            q0 = delta * self._Y0 + q1 * tle + i2e - i1e * tle - k0
-            # [delta, q0, q1] = M [delta, k0, k1] + const
-            Mrows = (
-                (1.0, 0.0, 0.0),
-                (self._Y0, -1.0, -tle),
-                (0.0, 0.0, -1.0),
-            )
-            s_nat = delta
-            X_nat, V_nat = q0, q1
-            rss_phi = rss / (delta * delta)
-        sst = s33 - s03 * s03 / s00
-        fitp = 100.0 * (1.0 - math.sqrt(rss_phi / sst)) if sst > 0 else _NAN
-        if self.method == "unbiased":
-            vals = (s_nat, 1.0 / s_nat, X_nat, V_nat, X_nat / s_nat, V_nat / s_nat)
-        else:
-            vals = (1.0 / s_nat, s_nat, X_nat / s_nat, V_nat / s_nat, X_nat, V_nat)
-        est = object.__new__(_StreamingEstimate)  # hot path: skip the frozen __init__
-        est.__dict__.update(
-            b_over_d=vals[0],
-            d_over_b=vals[1],
-            x0_over_d=vals[2],
-            v0_over_d=vals[3],
-            x0_over_b=vals[4],
-            v0_over_b=vals[5],
-            t_ref=t_e,
-            method=self.method,
-            residual_rms=math.sqrt(rss_phi / n),
-            fit_percent=fitp,
-            n_samples=n,
-            n_dropped=n_drop,
-            n_axes=1,
-            t_start=first[0],
-            t_end=t_e,
-            hold=self.hold,
-            _t_u=None,
-            _u=None,
-            _t=None,
-            _phi=None,
-            _lazy=(
-                self.method == "unbiased",
-                s_nat,
-                X_nat,
-                V_nat,
-                rss / dof if dof > 0 else _NAN,
-                inv,
-                Mrows,
-                (a, b, cc, lam, lmax, self.threshold, n, mrec[0]),
-            ),
-        )
-        self._cache = est
-        return est
 
     def __repr__(self) -> str:
         return (

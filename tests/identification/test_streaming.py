@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from evrctl.exceptions import ArgumentError, EvrError, NonFiniteError, NonIncreasingTimeError
-from evrctl.identification.embodied import fit_biased, fit_unbiased, sliding_fit
+from evrctl.identification.embodied import EmbodiedEstimate, fit_biased, fit_unbiased, sliding_fit
 from evrctl.identification.signals import double_integral
 from evrctl.identification.streaming import SlidingWindowEstimator
 
@@ -24,12 +24,12 @@ def stream(
     phi: np.ndarray,
     *,
     each_frame: bool = True,
-) -> list[tuple[int, object]]:
+) -> list[tuple[int, EmbodiedEstimate | None]]:
     """Feed commands and frames in time order (commands first on ties)."""
     events = sorted(
         [(float(x), 0, i) for i, x in enumerate(t_u)] + [(float(x), 1, i) for i, x in enumerate(tf)]
     )
-    out = []
+    out: list[tuple[int, EmbodiedEstimate | None]] = []
     for x, kind, i in events:
         if kind == 0:
             sw.add_control(x, float(u[i]))
@@ -234,3 +234,47 @@ def test_streaming_estimate_api() -> None:
     assert est.to_dict()["method"] == "unbiased"
     with pytest.raises(EvrError):
         est.predict(t)
+
+
+@pytest.mark.parametrize(("method", "hold"), [("unbiased", "zoh"), ("biased", "linear")])
+def test_fast_constructed_estimate_is_a_full_embodied_estimate(method: str, hold: str) -> None:
+    """The hot-path construction (object.__new__, class-level constant fields, diagnostics
+    on first access) gives an EmbodiedEstimate indistinguishable from one built by __init__."""
+    import copy
+    import dataclasses
+    import pickle
+
+    t_u, u, tf, phi = data(hold=hold)
+    sw = SlidingWindowEstimator(window=3.0, expected_rate=30, method=method, hold=hold)  # type: ignore[arg-type]
+    stream(sw, t_u, u, tf, phi, each_frame=False)
+    est = sw.estimate()
+    assert est is not None and isinstance(est, EmbodiedEstimate)
+    assert est.method == method and est.hold == hold and est.n_axes == 1
+    assert est.t_end == est.t_ref and est.t_start < est.t_ref
+    # a copy taken before the diagnostics are built gets the same diagnostics
+    early = copy.copy(est)
+    pickled = pickle.loads(pickle.dumps(est))
+    fields = {f.name: getattr(est, f.name) for f in dataclasses.fields(est)}
+    ref = EmbodiedEstimate(**fields)  # the regular constructor, same values
+    for k in ("b_over_d", "d_over_b", "x0_over_b", "v0_over_b", "residual_rms", "fit_percent"):
+        assert getattr(early, k) == getattr(est, k) == getattr(pickled, k) == getattr(ref, k), k
+    assert early.std.to_dict() == est.std.to_dict() == pickled.std.to_dict()
+    assert np.array_equal(early.covariance, est.covariance) and est.covariance.shape == (3, 3)
+    assert est.excitation.ok and est.excitation.min_eigenvalue > 0
+    assert est.to_dict() == ref.to_dict()
+    assert est.summary() == ref.summary()
+    assert dataclasses.asdict(est)["method"] == method
+    moved = dataclasses.replace(est, t_ref=0.0)
+    assert moved.t_ref == 0.0 and moved.b_over_d == est.b_over_d
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        est.b_over_d = 1.0  # type: ignore[misc]
+    with pytest.raises(AttributeError):
+        _ = est.no_such_field  # type: ignore[attr-defined]
+    # fit figures recomputed by a plain least-squares fit of the same window
+    i = int(np.flatnonzero(tf == est.t_ref)[0])
+    s = int(np.searchsorted(tf, tf[i] - 3.0 * (1 - 1e-9), side="right"))
+    fit = fit_unbiased if method == "unbiased" else fit_biased
+    batch = fit(tf[s : i + 1], phi[s : i + 1], u, t_u, hold=hold, reference="end")  # type: ignore[arg-type]
+    assert est.residual_rms == pytest.approx(batch.residual_rms, rel=1e-5)
+    assert est.fit_percent == pytest.approx(batch.fit_percent, rel=1e-6)
+    assert est.excitation.min_eigenvalue == pytest.approx(batch.excitation.min_eigenvalue, rel=1e-6)
