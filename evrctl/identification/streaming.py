@@ -12,8 +12,15 @@ same algebra as :func:`~evrctl.identification.embodied.sliding_fit`:
   the block's running sums; when a block closes, its frames are mapped into the new
   block's coordinates by the exact affine change of origin and their suffix sums are
   formed once (O(1) amortised per frame);
-* the window's normal equations are then one suffix sum plus one running sum, solved as a
-  unit-diagonal-scaled 3x3 Cholesky system.
+* the window's normal equations are then one suffix sum plus one running sum; they are
+  mapped exactly to the basis ``[1, t - t_m, ∬_{t_m} u]`` centred at the window's middle
+  frame ``t_m`` (the excitation basis of :func:`~evrctl.identification.excitation.excitation`),
+  scaled to unit diagonal (the excitation correlation matrix ``C``) and solved in closed
+  form by the adjugate of ``C`` (eq. (embodieddoubleintestunbiased); the biased form,
+  eq. (embodieddoubleintest), by a unit-diagonal-scaled 3x3 Cholesky). The minimum
+  eigenvalue of ``C`` is only evaluated when the bound ``λ_min >= 4 det(C) / 9`` does not
+  already clear the threshold, and ``std``, ``excitation``, ``covariance``,
+  ``residual_rms`` and ``fit_percent`` of the returned estimate are built on first access.
 
 No sum ever spans more than two blocks, so the estimator is as accurate after hours as in
 its first minute (it agrees with :func:`~evrctl.identification.embodied.fit_unbiased` on
@@ -496,35 +503,15 @@ class SlidingWindowEstimator:
 
     # ------------------------------------------------------------------ internals
     def _integrate_to(self, t: float) -> None:
-        """Move the integral chain to time ``t``, consuming the command knots up to it."""
+        """Move the integral chain to time ``t``, consuming the command knots up to it.
+
+        The general path (linear hold, or no chain yet); ZOH with a running chain is
+        inlined in :meth:`_ingest`."""
         knots = self._knots
         if self._tc is None:
             # no chain yet (first frame): only the command in effect at t matters
             while knots and knots[0][0] <= t:
                 self._tk, self._uk = knots.popleft()
-            return
-        if self.hold == "zoh":
-            # hot path, inlined: piecewise-constant command, exact increments
-            tc, i1, i2, nz = self._tc, self._i1, self._i2, self._nz
-            uk = self._uk
-            while True:
-                if knots and knots[0][0] <= t:
-                    tn, un = knots.popleft()
-                    target = tn
-                else:
-                    tn = None
-                    target = t
-                L = target - tc
-                if L > 0.0:
-                    i2 += L * (i1 + 0.5 * L * uk)
-                    i1 += L * uk
-                    if uk != 0.0:
-                        nz += 1
-                    tc = target
-                if tn is None:
-                    break
-                self._tk, uk = tn, un
-            self._tc, self._i1, self._i2, self._nz, self._uk = tc, i1, i2, nz, uk
             return
         while knots and knots[0][0] <= t:
             tk, uk = knots[0]
@@ -563,67 +550,41 @@ class SlidingWindowEstimator:
         The per-frame hot path: with ZOH and a running chain, the exact piecewise-constant
         increments and the block's cumulative sums are inlined here (plain floats)."""
         tc = self._tc
-        if tc is None or not self._zoh or t - self._T0 >= self.window:
-            self._integrate_to(t)
-            self._record(t, phi)
-            return
-        knots = self._knots
-        i1, i2, nz, uk = self._i1, self._i2, self._nz, self._uk
-        while knots and knots[0][0] <= t:
-            tn, un = knots.popleft()
-            L = tn - tc
+        if tc is not None and self._zoh:
+            knots = self._knots
+            i1, i2, nz, uk = self._i1, self._i2, self._nz, self._uk
+            while knots and knots[0][0] <= t:
+                tn, un = knots.popleft()
+                L = tn - tc
+                if L > 0.0:
+                    i2 += L * (i1 + 0.5 * L * uk)
+                    i1 += L * uk
+                    if uk != 0.0:
+                        nz += 1
+                    tc = tn
+                self._tk = tn
+                uk = un
+            L = t - tc
             if L > 0.0:
                 i2 += L * (i1 + 0.5 * L * uk)
                 i1 += L * uk
                 if uk != 0.0:
                     nz += 1
-                tc = tn
-            self._tk = tn
-            uk = un
-        L = t - tc
-        if L > 0.0:
-            i2 += L * (i1 + 0.5 * L * uk)
-            i1 += L * uk
-            if uk != 0.0:
-                nz += 1
-        self._tc, self._i1, self._i2, self._nz, self._uk = t, i1, i2, nz, uk
+            self._tc, self._i1, self._i2, self._nz, self._uk = t, i1, i2, nz, uk
+        else:
+            self._integrate_to(t)
+            i1, i2, nz = self._i1, self._i2, self._nz
         self._t_done = t
         self._dirty = True
+        if tc is None:
+            self._start_first(t, phi)
+            i1 = i2 = 0.0
+        elif t - self._T0 >= self.window:
+            self._new_block(t, phi)  # maps the block's frames into the new origin
+            i1 = i2 = 0.0
         tl = t - self._T0
         yl = phi - self._Y0
         self._cur.append((t, tl, i1, i2, yl, nz))
-        ccum = self._ccum
-        if ccum:
-            c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = ccum[-1]
-            ccum.append(
-                (
-                    c0 + 1.0,
-                    c1 + tl,
-                    c2 + i2,
-                    c3 + yl,
-                    c4 + tl * tl,
-                    c5 + tl * i2,
-                    c6 + tl * yl,
-                    c7 + i2 * i2,
-                    c8 + i2 * yl,
-                    c9 + yl * yl,
-                )
-            )
-        else:
-            ccum.append((1.0, tl, i2, yl, tl * tl, tl * i2, tl * yl, i2 * i2, i2 * yl, yl * yl))
-
-    def _record(self, t: float, phi: float) -> None:
-        """Append an integrated frame to the current block and its cumulative sums."""
-        self._t_done = t
-        self._dirty = True
-        if self._tc is None:
-            self._start_first(t, phi)
-        elif t - self._T0 >= self.window:
-            self._new_block(t, phi)
-        tl = t - self._T0
-        yl = phi - self._Y0
-        i2 = self._i2
-        self._cur.append((t, tl, self._i1, i2, yl, self._nz))
         ccum = self._ccum
         if ccum:
             c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = ccum[-1]
