@@ -802,7 +802,7 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
     tau_hat = 0.1
     try:
         pre = _identify(rec, t_s, model)
-        if pre.distance > 0 and pre.gravity > 0:
+        if pre.distance > 0 and pre.gravity > 0 and pre.std.distance < 0.1 * pre.distance:
             tau_hat = float(pre.tau) if pre.tau is not None else 0.1
             ctl.retune(pre.distance, pre.gravity, tau_hat,
                        bandwidth(pre.gravity / pre.distance, stroke, 0.45))
@@ -878,34 +878,39 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
         return plan_jump(model_fit, v, stroke_e, T_push, plant.dt, u_max=lim_u)
 
     # a slow launch (weak gravity, short gap) cannot cover the whole stroke in T_push
-    # with u >= 0: push over a shorter displacement then (it scales linearly)
-    try:
-        plan_for(v_plan * 1.1, bias_v)
-    except InfeasibleJump as exc:
-        lo = exc.achievable
-        if umax is None and lo is not None and lo > v_plan * 1.1:
-            stroke_e *= 0.9 * v_plan / lo
-            e_T0 = stroke_e / d_e
-            v_need0, tf0 = needed_speed(c_id, e_T0, z_land, theta)
-            v_plan = v_need0 * d_e
-            st["launch"].update({"v_launch": v_plan, "v_launch_identified": v_plan,
-                                 "stroke": stroke_e, "flight_time": tf0})
+    # with u >= 0: push over a shorter displacement then (the bound scales linearly)
+    def fit_stroke(v: float) -> bool:
+        nonlocal stroke_e
+        try:
+            plan_for(v * 1.1, bias_v)
+        except InfeasibleJump as exc:
+            lo = exc.achievable
+            if umax is None and lo is not None and lo > v * 1.1:
+                stroke_e *= 0.9 * v / lo
+                return True
+            raise
+        return False
+
+    if fit_stroke(v_plan):
+        v_need0, tf0 = needed_speed(c_id, stroke_e / d_e, z_land, theta)
+        v_plan = v_need0 * d_e
+        st["launch"].update({"v_launch": v_plan, "v_launch_identified": v_plan,
+                             "stroke": stroke_e, "flight_time": tf0})
 
     hops: list[HopMeasurement] = st["hops"]
     if test_hop:
-        rec.begin("test hop")
-        hop_plan = plan_for(v_plan, bias_v)
-        h = _hop(rec, hop_plan, bias_v, v_plan, c_id, z_land, theta, phi_b, stroke)
-        hops.append(h)
-        v_plan = v_plan * h.correction
-        if abs(h.correction - 1.0) > 0.08:  # far off: verify with a second hop
+        for _ in range(3):
             rec.begin("test hop")
-            h2 = _hop(rec, plan_for(v_plan, bias_v), bias_v, v_plan, c_id, z_land, theta,
-                      phi_b, stroke)
-            hops.append(h2)
-            v_plan = v_plan * h2.correction
+            h = _hop(rec, plan_for(v_plan, bias_v), bias_v, v_plan, c_id, z_land, theta,
+                     phi_b, stroke)
+            hops.append(h)
+            v_plan = v_plan * h.correction
+            # hop again when far off, or when the corrected launch needs a shorter push
+            if not fit_stroke(v_plan) and abs(h.correction - 1.0) <= 0.08:
+                break
         rec.end()
         _, tf0 = needed_speed(hops[-1].gravity, hops[-1].push_height, z_land, theta)
+        st["launch"]["stroke"] = stroke_e
 
     # 6. tilt, launch, fly ------------------------------------------------------------
     bias = math.cos(theta) * g_e
