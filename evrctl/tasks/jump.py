@@ -925,7 +925,7 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
         rec.step(bias + float(uk))
     plant.set_legs_enabled(False)
     rec.begin("flight")
-    rec.hold(0.0, 1.3 * tf0 + 0.3)
+    rec.hold(0.0, 1.15 * tf0 + 0.15)
     rec.end()
     st["message"] = (f"launched at {math.degrees(theta):.0f} deg with v = {v_plan:.4g} "
                      f"(embodied); predicted flight {tf0:.3f} s")
