@@ -526,6 +526,13 @@ def fit_velocity_loop(
                                   thr)
     if n < 4 or (check and not rep.ok):
         rep.raise_if_not_ok()
+    if not np.any(a[:, 2] != 0.0):  # as fit_unbiased: a zero column raises even unchecked
+        raise ExcitationError(
+            "not exciting: the commands do not move the camera during the frames (zero "
+            "regressor), b/d is not identifiable",
+            figure=0.0,
+            threshold=thr,
+        )
     coef, rss = _lstsq(a, y)
     p = 4 if lag is None else 3
     jac = np.empty((n, p))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -331,6 +332,47 @@ def test_sliding_agrees_with_batch_window_by_window(method: str, hold: str) -> N
             assert getattr(sf, k_s)[e] == pytest.approx(getattr(est, k_b), rel=1e-9, abs=1e-9)
         assert sf.excitation[e] == pytest.approx(est.excitation.min_eigenvalue, rel=1e-6, abs=1e-12)
         assert sf.b_over_d_std[e] == pytest.approx(est.std.b_over_d, rel=1e-5)
+
+
+@pytest.mark.parametrize("method", ["unbiased", "biased"])
+def test_sliding_with_precomputed_regressor_equals_sliding_with_u(
+    method: Literal["unbiased", "biased"],
+) -> None:
+    """A global regressor (here the ZOH ∬u from t_u[0], plus an arbitrary line) gives the
+    same window fits: re-anchoring only adds a function linear in t."""
+    from evrctl.identification.signals import integrals
+
+    rng = np.random.default_rng(5)
+    t_u = np.arange(0.0, 14.0, 0.02)
+    u = A_PAPER * np.cos(2 * np.pi * F * t_u) + 0.3 * rng.standard_normal(t_u.size)
+    tf = 0.013 + np.arange(400) / 30 + rng.uniform(0, 0.01, 400)
+    phi = (1.5 + 0.1 * tf - 2.0 * double_integral(t_u, u, tf, t0=0.0)[0]) / W
+    phi = phi + 1e-3 * rng.standard_normal(tf.size)
+    phi[[40, 41, 200]] = np.nan
+    ref = sliding_fit(tf, phi, u, t_u, window=3.0, method=method, expected_rate=30)
+    X = double_integral(t_u, u, tf, t0=0.0)[0]
+    V = integrals(t_u, u, tf, t0=0.0, order=1)[0]
+    got = sliding_fit(tf, phi, regressor=X, regressor_rate=V, window=3.0, method=method,
+                      expected_rate=30)
+    assert np.array_equal(got.valid, ref.valid) and ref.valid.sum() > 250
+    ok = ref.valid
+    for k in ("b_over_d", "d_over_b", "x_over_d", "v_over_d", "x_over_b", "v_over_b",
+              "excitation"):
+        np.testing.assert_allclose(getattr(got, k)[ok], getattr(ref, k)[ok], rtol=1e-9,
+                                   atol=1e-12, err_msg=k)
+    for k in ("b_over_d_std", "d_over_b_std"):  # RSS from moments: cancellation ~1e-7
+        np.testing.assert_allclose(getattr(got, k)[ok], getattr(ref, k)[ok], rtol=1e-5,
+                                   err_msg=k)
+    # any origin and slope of the regressor: identical window fits (x, v shift with it)
+    shifted = sliding_fit(tf, phi, regressor=X + 3.0 - 0.7 * tf, window=3.0, method=method,
+                          expected_rate=30)
+    np.testing.assert_allclose(shifted.b_over_d[ok], ref.b_over_d[ok], rtol=1e-9)
+    with pytest.raises(ArgumentError):
+        sliding_fit(tf, phi, u, t_u, regressor=X)
+    with pytest.raises(ArgumentError):
+        sliding_fit(tf, phi)
+    with pytest.raises(ShapeError):
+        sliding_fit(tf, phi, regressor=X[:-1])
 
 
 def test_sliding_nan_rules() -> None:
