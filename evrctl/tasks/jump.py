@@ -564,7 +564,7 @@ def jump(
     frequency: float = 1.0,
     amplitude: float = 0.125,
     push_duration: float = 0.25,
-    target_std: float = 0.01,
+    target_std: float = 0.02,
     max_rounds: int = 3,
     test_hop: bool = True,
     model: str = "first_order",
@@ -596,7 +596,7 @@ def jump(
         Oscillation amplitude as a fraction of the measured stroke.
     push_duration : float, default 0.25
         Launch push duration (s).
-    target_std : float, default 0.01
+    target_std : float, default 0.02
         Relative 1-sigma of the embodied distance to reach before committing.
     max_rounds : int, default 3
         Oscillation rounds at most (adaptive excitation).
