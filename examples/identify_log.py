@@ -6,7 +6,7 @@ Identify a recorded log
 runs on the two logs shipped with evrctl, which the simulators recorded
 (``examples/make_example_logs.py``): the rover's touching oscillation, fitted with the
 unbiased double-integrator estimator (eq. (embodieddoubleintestunbiased)), and the
-jumper's 1 Hz oscillation, fitted with a first-order lag and gravity
+jumper's multisine oscillation, fitted with a first-order lag and gravity
 (eq. (jumpingproblem)).  The same fits from a shell::
 
     evrctl identify evrctl/data/rover_touch.csv --controls evrctl/data/rover_touch_controls.csv

@@ -11,8 +11,9 @@ the *Log format* page:
   camera, 50 Hz commands); ``phi = Z / w`` (1 / normalised width).  Ground truth:
   ``d/b = 0.15 / 2 = 0.075`` (signed ``b/d = -13.33``: positive ``u`` drives toward the
   target, decreasing ``phi``).
-* ``jumper_oscillation.npz`` — the MuJoCo jumper's 1 Hz measurement oscillation (60 fps
-  line row, 1 kHz force command) held by a PID on the camera measurement.  Ground truth
+* ``jumper_oscillation.npz`` — the MuJoCo jumper's measurement oscillation about
+  mid-stroke, a 0.2–1.6 Hz multisine (so that the basis model's DC gain is determined)
+  held by a PID on the camera measurement (60 fps line row, 1 kHz force command).  Ground truth
   in embodied units: distance ``3 / 0.2 = 15``, gravity ``9.81 / 0.2 = 49.05``.
 
 Run ``python examples/make_example_logs.py`` to rewrite them; with ``--fast`` (or
@@ -64,8 +65,23 @@ def rover_log(out: Path, duration: float = 10.0, seed: int = 3) -> None:
             fh.write(f"{tk:.6f},{uk:.9g}\n")
 
 
+FREQS = (0.2, 0.35, 0.6, 1.0, 1.6)  # Hz: a multisine, so the basis model's DC gain is pinned
+
+
+def _reference(t: float, amp: float) -> tuple[float, float]:
+    """Multisine position reference (Schroeder phases) and its derivative."""
+    n = len(FREQS)
+    r = rd = 0.0
+    for k, f in enumerate(FREQS):
+        ph = -math.pi * k * (k + 1) / n
+        w = 2.0 * math.pi * f
+        r += math.sin(w * t + ph) / n
+        rd += w * math.cos(w * t + ph) / n
+    return 1.15 * amp * r, 1.15 * amp * rd
+
+
 def jumper_log(out: Path, duration: float = 12.0, seed: int = 0) -> None:
-    """The jumper's 1 Hz oscillation about mid-stroke, held by a PID on ``phi``.
+    """The jumper's multisine oscillation about mid-stroke, held by a PID on ``phi``.
 
     The PID acts on the camera measurement (``phi`` relative to the first frame, in
     multiples of ``d``) with the hover force as feed-forward: this script is the
@@ -85,8 +101,11 @@ def jumper_log(out: Path, duration: float = 12.0, seed: int = 0) -> None:
             r = mid * 0.5 * (1.0 - math.cos(math.pi * t / ramp))
             rd = mid * 0.5 * math.pi / ramp * math.sin(math.pi * t / ramp)
         else:
-            r = mid + amp * math.sin(2.0 * math.pi * (t - ramp))
-            rd = amp * 2.0 * math.pi * math.cos(2.0 * math.pi * (t - ramp))
+            r, rd = _reference(t - ramp, amp)
+            r0, _ = _reference(0.0, amp)
+            fade = min(1.0, (t - ramp) / 1.0)   # blend in over 1 s from the ramp's end
+            r = mid + fade * (r - r0)
+            rd = fade * rd
         e = r - last_phi
         cmd = max(hover + kp * e + kd * (rd - dphi) + ki * integ, 0.0)
         t_u.append(t)

@@ -75,7 +75,9 @@ def test_jumper_log_first_order_matches_truth() -> None:
 
 def test_jumper_log_basis_matches_truth() -> None:
     est = identify(load_log(JUMPER), "basis")["estimate"]
+    # The basis model's DC gain is less well determined (its 1-sigma says so: ~5 %).
     assert abs(est.distance - JUMPER_DISTANCE) < 3 * est.std.distance
+    assert est.std.distance / JUMPER_DISTANCE < 0.1
     assert est.distance == pytest.approx(JUMPER_DISTANCE, rel=0.03)
     assert est.gravity == pytest.approx(JUMPER_GRAVITY, rel=1e-3)
 
