@@ -1,3 +1,72 @@
+**Table 1 layout: initial distance x b, image camera** (18 cells, status ok in 18; mean absolute error over the trials, the paper's value in parentheses):
+
+.. list-table:: Table 1 layout: initial distance x b (image)
+   :header-rows: 1
+
+   * - target width error (%)
+     - distance 50 cm
+     - distance 75 cm
+     - distance 100 cm
+     - distance 150 cm
+     - distance 225 cm
+     - distance 350 cm
+   * - b = 0.5
+     - 0.00 (paper 1.00)
+     - 0.01 (paper 0.61)
+     - 0.01 (paper 1.37)
+     - 0.01 (paper 4.62)
+     - 0.11 (paper 7.42)
+     - 0.03 (paper 20.80)
+   * - b = 1
+     - 1.26
+     - 0.00 (paper 0.66)
+     - 0.00 (paper 1.17)
+     - 0.01 (paper 3.05)
+     - 0.07 (paper 5.91)
+     - 0.03 (paper 3.61)
+   * - b = 2
+     - 6.10
+     - 2.97
+     - 0.50
+     - 0.00 (paper 14.87)
+     - 0.01 (paper 7.00)
+     - 0.01 (paper 6.53)
+
+.. list-table:: Table 1 layout: initial distance x b (image)
+   :header-rows: 1
+
+   * - body width error (%)
+     - distance 50 cm
+     - distance 75 cm
+     - distance 100 cm
+     - distance 150 cm
+     - distance 225 cm
+     - distance 350 cm
+   * - b = 0.5
+     - 0.00 (paper 4.51)
+     - 0.01 (paper 6.08)
+     - 0.02 (paper 5.33)
+     - 0.00 (paper 2.33)
+     - 0.12 (paper 7.19)
+     - 0.03 (paper 21.28)
+   * - b = 1
+     - 1.34
+     - 0.00 (paper 6.00)
+     - 0.00 (paper 6.90)
+     - 0.00 (paper 3.16)
+     - 0.08 (paper 11.52)
+     - 0.06 (paper 6.08)
+   * - b = 2
+     - 6.15
+     - 3.02
+     - 0.51
+     - 0.00 (paper 12.30)
+     - 0.01 (paper 2.01)
+     - 0.00 (paper 3.66)
+
+.. image:: /results/touch_table1_image_widths.png
+   :width: 80%
+
 **Table 1 layout: initial distance x b, projected camera** (90 cells, status ok in 90; mean absolute error over the trials, the paper's value in parentheses):
 
 .. list-table:: Table 1 layout: initial distance x b (projected)
