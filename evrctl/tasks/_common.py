@@ -9,27 +9,26 @@ never read.
 
 Measurement model (the whole oscillation, batch)
 ------------------------------------------------
-The paper's unbiased estimator, eq. (embodieddoubleintestunbiased), regresses
-``Phi_W(t) = x(t0)/d + (t - t0) v(t0)/d + (b/d) ∬u``. On a velocity-controlled robot the
-acceleration is *emulated* (Methods, "Hardware"): the adapter integrates the command
-with a leak, ``s' = u - leak s`` (``s`` = speed set-point / ``b``, computable from our
-own commands), and the chassis follows the set-point through its own velocity loop.
-We therefore use the regressor ``X(t) = ∫ L_tau[s]``, the camera displacement per unit
-gain produced by our commands, where ``L_tau`` is a first-order lag of unknown time
-constant ``tau`` (the velocity loop, the paper's lagged actuator, eq.
-(slidingadaptiveproblem) with one exponential basis function). For a fixed ``tau`` the
-problem stays linear in ``(x0/d, v0/d, b/d)``; ``tau`` is found by a bounded scalar
-search on the residual (variable projection). ``leak = 0`` and ``tau = 0`` give back
-eq. (embodieddoubleintestunbiased) exactly. Every frame of the measurement phase is
-used (the paper's sliding 3 s window is kept for the timeline figure).
+The estimators live in :mod:`evrctl.identification`; this module only composes them.
+The whole-phase batch fit is :func:`evrctl.identification.velocity_loop.fit_velocity_loop`:
+the paper's unbiased estimator, eq. (embodieddoubleintestunbiased), with the regressor
+generalised to the robot's chain (the adapter's leaky acceleration emulation, computable
+from our own commands, followed by a first-order velocity loop of unknown time constant
+``tau``, estimated by variable projection). Every frame of the measurement phase is used.
+The streaming :class:`~evrctl.identification.streaming.SlidingWindowEstimator` (the
+paper's 3 s window) runs online during the oscillation on the set-point's acceleration
+(the leak removed from our own commands) and is recorded per frame in the timeline; the
+timeline's sliding-window figure uses :func:`evrctl.identification.sliding_fit` on the
+batch fit's regressor. The final width comes from the batch fit because it models the
+velocity loop.
 
 Measurement phase and approach
 ------------------------------
 
 The measurement phase oscillates open loop, then fits the whole phase in batch
-(:func:`evrctl.tasks._common.fit_measurement`); when the relative 1-sigma of ``d/b`` is
-above a target the oscillation continues for whole periods (adaptive excitation, like
-the bees of the paper's Discussion) up to a time limit.
+(:func:`evrctl.identification.velocity_loop.fit_velocity_loop`); when the relative
+1-sigma of ``d/b`` is above a target the oscillation continues for whole periods
+(adaptive excitation, like the bees of the paper's Discussion) up to a time limit.
 
 The approach is the paper's PD on embodied position, eq. (bcancelsdoubleint):
 measured in embodied units ``z = Phi_W |d/b|`` the plant is ``z'' = ±u`` whatever ``b``,
@@ -55,6 +54,14 @@ from numpy.typing import NDArray
 
 from evrctl.exceptions import ArgumentError, EvrError
 from evrctl.hardware.base import Observation, Plant
+from evrctl.identification.embodied import sliding_fit
+from evrctl.identification.streaming import SlidingWindowEstimator
+from evrctl.identification.velocity_loop import (
+    VelocityLoopEstimate,
+    fit_velocity_loop,
+    velocity_loop_displacement,
+    velocity_loop_velocity,
+)
 from evrctl.synthesis.pid import EmbodiedPID
 
 __all__: list[str] = []
@@ -80,196 +87,40 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False) -> floa
     return x
 
 
-# ---------------------------------------------------------------------- regressor
-def embodied_displacement(
-    t_seg: FloatArray, ua: FloatArray, dt: float, leak: float, tau: float, tq: FloatArray
-) -> FloatArray:
-    """Camera displacement per unit gain at times ``tq`` produced by the commands.
-
-    ``ua[j]`` is held on ``[t_seg[j], t_seg[j] + dt)``; the emulated speed set-point
-    ``s_j = (1 - leak dt) s_{j-1} + dt ua_j`` is held over segment ``j`` and the velocity
-    follows it through ``v' = (s - v)/tau`` (exact per segment), from rest at
-    ``t_seg[0]``. O(N) recursive filters.
-    """
-    from scipy.signal import lfilter
-
-    n = ua.size
-    s = np.asarray(lfilter([dt], [1.0, -(1.0 - leak * dt)], ua), dtype=np.float64)
-    if tau > 0.0:
-        e = math.exp(-dt / tau)
-        g = tau * (1.0 - e)
-    else:
-        e, g = 0.0, 0.0
-    v_end = np.asarray(lfilter([1.0 - e], [1.0, -e], s), dtype=np.float64)
-    v_start = np.empty(n)
-    v_start[0] = 0.0
-    v_start[1:] = v_end[:-1]
-    dx = s * dt + (v_start - s) * g
-    x_start = np.empty(n)
-    x_start[0] = 0.0
-    x_start[1:] = np.cumsum(dx)[:-1]
-    j = np.clip(np.searchsorted(t_seg, tq, side="right") - 1, 0, n - 1)
-    h = np.clip(tq - t_seg[j], 0.0, None)
-    c = s[j]
-    gh = tau * (-np.expm1(-h / tau)) if tau > 0.0 else np.zeros_like(h)
-    out: FloatArray = x_start[j] + c * h + (v_start[j] - c) * gh
-    return out
+# ---------------------------------------------------------------------- estimates
+def width(est: VelocityLoopEstimate) -> float:
+    """Characteristic scale of vision in embodied units, ``|d/b|``."""
+    return abs(est.d_over_b)
 
 
-def embodied_velocity(
-    t_seg: FloatArray, ua: FloatArray, dt: float, leak: float, tau: float, tq: float
-) -> float:
-    """Velocity per unit gain at time ``tq`` (numerical derivative of the regressor)."""
-    h = 1e-4
-    x = embodied_displacement(t_seg, ua, dt, leak, tau, np.array([tq - h, tq + h]))
-    return float((x[1] - x[0]) / (2 * h))
+def initial_distance(est: VelocityLoopEstimate) -> float:
+    """Camera-to-plane distance at the first frame in embodied units, ``x0/d |d/b|``."""
+    return float(np.asarray(est.x0_over_d)) * abs(est.d_over_b)
 
 
-@dataclass(frozen=True)
-class BatchFit:
-    """Least-squares fit of the measurement phase (see the module docstring).
-
-    ``k`` is the signed ``b/d`` (per unit of the forward command), ``c0`` and ``c1`` the
-    fitted ``Phi_W`` and its drift rate at ``t0``; ``cov`` the covariance of
-    ``(c0, c1, k, tau)`` from the residuals.
-    """
-
-    k: float
-    c0: float
-    c1: float
-    tau: float
-    t0: float
-    cov: FloatArray
-    residual_rms: float
-    n_frames: int
-    min_eig: float
-    leak: float
-
-    @property
-    def d_over_b(self) -> float:
-        """Characteristic scale of vision in embodied units, ``|d/b|``."""
-        return abs(1.0 / self.k)
-
-    @property
-    def d_over_b_std(self) -> float:
-        """1-sigma of :attr:`d_over_b` (delta method)."""
-        return math.sqrt(max(self.cov[2, 2], 0.0)) / self.k**2
-
-    @property
-    def initial_distance(self) -> float:
-        """Camera-to-plane distance at ``t0`` in embodied units, ``c0 |d/b|``."""
-        return self.c0 * self.d_over_b
-
-    @property
-    def initial_distance_std(self) -> float:
-        """1-sigma of :attr:`initial_distance` (delta method over ``c0`` and ``k``)."""
-        g = np.array([1.0 / abs(self.k), 0.0, -self.c0 * math.copysign(1.0, self.k) / self.k**2,
-                      0.0])
-        return float(math.sqrt(max(float(g @ self.cov @ g), 0.0)))
+def initial_distance_std(est: VelocityLoopEstimate) -> float:
+    """1-sigma of :func:`initial_distance` (the delta method of ``x0/b``)."""
+    return float(np.asarray(est.std.x0_over_b))
 
 
-def _lstsq(a: FloatArray, y: FloatArray) -> tuple[FloatArray, float]:
-    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
-    r = y - a @ coef
-    return np.asarray(coef, dtype=np.float64), float(r @ r)
-
-
-def fit_measurement(
-    tf: FloatArray,
-    phi: FloatArray,
-    t_seg: FloatArray,
-    ua: FloatArray,
-    dt: float,
-    *,
-    leak: float,
-    lag: float | None,
-    lag_bounds: tuple[float, float] = (0.0, 0.5),
-) -> BatchFit:
-    """Batch fit over the whole measurement phase (``lag=None``: estimate ``tau``)."""
-    from scipy.optimize import minimize_scalar
-
-    t0 = float(tf[0])
-    ones = np.ones_like(tf)
-
-    def design(tau: float) -> FloatArray:
-        x = embodied_displacement(t_seg, ua, dt, leak, tau, tf)
-        return np.column_stack([ones, tf - t0, x])
-
-    if lag is None:
-        res = minimize_scalar(lambda tau: _lstsq(design(float(tau)), phi)[1],
-                              bounds=lag_bounds, method="bounded",
-                              options={"xatol": 1e-5})
-        tau = float(res.x)
-    else:
-        tau = float(lag)
-    a = design(tau)
-    coef, rss = _lstsq(a, phi)
-    n = phi.size
-    # Jacobian including tau (numerical) for an honest covariance
-    jac = np.empty((n, 4))
-    jac[:, :3] = a
-    if lag is None:
-        h = max(1e-4, 1e-3 * tau)
-        lo = max(tau - h, 0.0)
-        hi = tau + h
-        xd = (embodied_displacement(t_seg, ua, dt, leak, hi, tf)
-              - embodied_displacement(t_seg, ua, dt, leak, lo, tf)) / (hi - lo)
-        jac[:, 3] = coef[2] * xd
-        p = 4
-    else:
-        jac[:, 3] = 0.0
-        p = 3
-    sigma2 = rss / max(n - p, 1)
-    jtj = jac[:, :p].T @ jac[:, :p]
-    cov = np.zeros((4, 4))
-    try:
-        cov[:p, :p] = sigma2 * np.linalg.inv(jtj)
-    except np.linalg.LinAlgError:
-        cov[:p, :p] = np.inf
-    # excitation: Gram matrix of the column-normalised regressors
-    norms = np.linalg.norm(a, axis=0)
-    norms[norms == 0] = 1.0
-    an = a / norms
-    min_eig = float(np.linalg.eigvalsh(an.T @ an).min())
-    return BatchFit(k=float(coef[2]), c0=float(coef[0]), c1=float(coef[1]), tau=tau, t0=t0,
-                    cov=cov, residual_rms=math.sqrt(rss / max(n, 1)), n_frames=n,
-                    min_eig=min_eig, leak=leak)
-
-
-def sliding_estimates(
+def timeline_estimates(
     tf: FloatArray, phi: FloatArray, t_seg: FloatArray, ua: FloatArray, dt: float,
-    *, leak: float, tau: float, window: float,
+    est: VelocityLoopEstimate, *, window: float,
 ) -> dict[str, FloatArray]:
     """The paper's sliding-window estimates at every frame (for the timeline figure).
 
-    Returns ``t``, ``d_over_b``, ``distance`` and ``velocity`` (embodied units, NaN
-    where the window is shorter than ``window``).
+    :func:`evrctl.identification.sliding_fit` on the global velocity-loop regressor of
+    the batch fit (exact per window: re-anchoring only adds a function linear in ``t``).
+    Returns ``t``, ``d_over_b``, ``distance`` and ``velocity`` (embodied units, NaN where
+    the window is short or not exciting).
     """
-    x = embodied_displacement(t_seg, ua, dt, leak, tau, tf)
-    xd = np.gradient(x, tf) if tf.size > 1 else np.zeros_like(x)
-    n = tf.size
-    dob = np.full(n, np.nan)
-    dist = np.full(n, np.nan)
-    vel = np.full(n, np.nan)
-    start = 0
-    for i in range(n):
-        while tf[i] - tf[start] > window:
-            start += 1
-        if tf[i] - tf[0] < window * 0.999 or i - start < 8:
-            continue
-        sl = slice(start, i + 1)
-        tt = tf[sl] - tf[i]
-        a = np.column_stack([np.ones_like(tt), tt, x[sl]])
-        coef, _ = _lstsq(a, phi[sl])
-        k = coef[2]
-        if k == 0:
-            continue
-        db = abs(1.0 / k)
-        dob[i] = db
-        phi_fit = coef[0] + coef[2] * x[i]
-        dist[i] = phi_fit * db
-        vel[i] = (coef[1] + k * xd[i]) * db
-    return {"t": tf.copy(), "d_over_b": dob, "distance": dist, "velocity": vel}
+    x = velocity_loop_displacement(t_seg, ua, tf, period=dt, leak=est.leak, lag=est.lag)
+    xd = velocity_loop_velocity(t_seg, ua, tf, period=dt, leak=est.leak, lag=est.lag)
+    sf = sliding_fit(tf, phi, regressor=x, regressor_rate=xd, window=window,
+                     threshold=1e-9)
+    db = np.abs(sf.d_over_b)
+    return {"t": tf.copy(), "d_over_b": db, "distance": sf.x_over_d * db,
+            "velocity": sf.v_over_d * db}
 
 
 # ---------------------------------------------------------------------- recording
@@ -289,6 +140,7 @@ class Recorder:
     frame_phase: list[str] = field(default_factory=list)
     distance: list[float] = field(default_factory=list)
     setpoint: list[float] = field(default_factory=list)
+    stream: list[tuple[float, float, float]] = field(default_factory=list)
     n_lost: int = 0
     last_lost: str | None = None
     last_good_time: float = 0.0
@@ -309,6 +161,7 @@ class Recorder:
         self.frame_phase.append(phase)
         self.distance.append(math.nan)
         self.setpoint.append(math.nan)
+        self.stream.append(_NAN3)
         self.last_good_time = float(obs.t)
         return True
 
@@ -334,6 +187,17 @@ class Recorder:
         return t_seg, ua, tf, phi
 
 
+_NAN3 = (math.nan, math.nan, math.nan)
+
+
+def streaming_columns(rec: Recorder, phase: str) -> dict[str, FloatArray]:
+    """The streaming estimates recorded at the frames of ``phase`` (timeline keys)."""
+    m = [i for i, p in enumerate(rec.frame_phase) if p == phase]
+    arr = np.asarray([rec.stream[i] for i in m], dtype=np.float64).reshape(-1, 3)
+    return {"streaming_d_over_b": arr[:, 0], "streaming_distance": arr[:, 1],
+            "streaming_velocity": arr[:, 2]}
+
+
 class TaskAbort(Exception):
     """Internal: end the task with ``status`` and ``message`` (never escapes a task)."""
 
@@ -356,6 +220,9 @@ class Driver:
         self.speed = [0.0, 0.0]  # emulated speed set-point / b from our own commands
         self.progress = progress
         self.last: Observation | None = None
+        #: online estimator of the measurement phase (set by :func:`measure`)
+        self.stream: SlidingWindowEstimator | None = None
+        self._s_applied = 0.0  # emulated set-point / b from the commands in effect
 
     def start(self, seed: int | None) -> Observation:
         obs = self.plant.reset(seed=seed)
@@ -377,6 +244,8 @@ class Driver:
             self.rec.last_good_time = float(obs.t)
         self.rec.control(obs, u, phase)
         good = self.rec.frame(obs, phase)
+        if self.stream is not None and phase == "measure":
+            self._stream_update(obs, good)
         self.last = obs
         if self.progress is not None:
             bar = self.progress
@@ -389,6 +258,37 @@ class Driver:
             raise TaskAbort(status, f"no usable frame for more than {self.max_blind:g} s "
                                     f"(last reason: {why}) during the {phase} phase")
         return obs, good
+
+    def _stream_update(self, obs: Observation, good: bool) -> None:
+        """Feed the streaming estimator: the set-point's acceleration and the frame.
+
+        The leak is removed from our own commands (``(s_j - s_{j-1}) / dt``), so the
+        estimator sees the double integrator it models (the velocity loop's lag is not
+        modelled there). Never raises: a failure only disables the live estimate.
+        """
+        sw = self.stream
+        if sw is None:
+            return
+        try:
+            ua = self.rec.u_applied[-1]
+            acc = ua - self.leak * self._s_applied
+            self._s_applied += self.dt * acc
+            # the segment started at the previous observation (exact, no float drift)
+            t_seg = float(self.last.t) if self.last is not None else float(obs.t) - self.dt
+            sw.add_control(t_seg, acc)
+            if good:
+                rec = self.rec
+                sw.add_frame(rec.frame_t[-1], rec.phi[-1])
+                est = sw.estimate()
+                if est is not None:
+                    db = abs(est.d_over_b)
+                    rec.stream[-1] = (db, float(np.asarray(est.x0_over_d)) * db,
+                                      float(np.asarray(est.v0_over_d)) * db)
+                    bar = self.progress
+                    if bar is not None and len(rec.frame_t) % 30 == 0:
+                        bar.set_postfix_str(f"live width {db:.4g}", refresh=False)
+        except (EvrError, ValueError, ArithmeticError):
+            self.stream = None
 
     def stop(self) -> None:
         """Zero the emulated speed (one braking step), then zero commands."""
@@ -460,12 +360,21 @@ class MeasureOptions:
     window: float = 3.0
 
 
-def measure(driver: Driver, opts: MeasureOptions) -> BatchFit:
-    """Oscillate open loop, fit the whole phase, extend while uncertain."""
+def measure(driver: Driver, opts: MeasureOptions) -> VelocityLoopEstimate:
+    """Oscillate open loop, fit the whole phase, extend while uncertain.
+
+    The streaming estimator (:class:`~evrctl.identification.streaming.
+    SlidingWindowEstimator`, the paper's 3 s window) runs online on every frame and is
+    recorded in the timeline (the live estimate a robot loop can use); the width that
+    drives the approach and the stopping rule of the adaptive excitation come from the
+    whole-phase batch fit (:func:`~evrctl.identification.velocity_loop.fit_velocity_loop`),
+    because it models the velocity loop and uses every frame.
+    """
     dt = driver.dt
     t_end = opts.duration
     k = 0
-    fit: BatchFit | None = None
+    if driver.stream is None:
+        driver.stream = SlidingWindowEstimator(window=opts.window)
     while True:
         while k * dt < t_end - 1e-9:
             u = float(opts.excitation(k * dt))
@@ -487,18 +396,19 @@ def measure(driver: Driver, opts: MeasureOptions) -> BatchFit:
             if tf.size < opts.min_frames:
                 raise TaskAbort("frames_dropped", f"only {tf.size} usable frames in the window")
         try:
-            fit = fit_measurement(tf, phi, t_seg, ua, dt, leak=0.0 if paper else driver.leak,
-                                  lag=0.0 if paper else opts.lag)
+            fit = fit_velocity_loop(tf, phi, ua, t_seg, period=dt,
+                                    leak=0.0 if paper else driver.leak,
+                                    lag=0.0 if paper else opts.lag, threshold=1e-9)
         except (np.linalg.LinAlgError, ValueError, EvrError) as exc:
             raise TaskAbort("not_exciting", f"the fit of the oscillation failed: {exc}") from exc
-        k_std = math.sqrt(max(fit.cov[2, 2], 0.0))
-        if fit.min_eig < 1e-9 or not math.isfinite(k_std) or abs(fit.k) < 5.0 * k_std:
+        k_std = fit.std.b_over_d
+        if not math.isfinite(k_std) or abs(fit.b_over_d) < 5.0 * k_std:
             raise TaskAbort(
                 "not_exciting",
-                f"the oscillation is not exciting: |b/d| = {abs(fit.k):.3g} with 1-sigma "
-                f"{k_std:.3g} (needs > 5 sigma), min eigenvalue of the normalised Gram "
-                f"matrix {fit.min_eig:.3g} (threshold 1e-9)")
-        rel = fit.d_over_b_std / fit.d_over_b
+                f"the oscillation is not exciting: |b/d| = {abs(fit.b_over_d):.3g} with "
+                f"1-sigma {k_std:.3g} (needs > 5 sigma), min eigenvalue of the normalised "
+                f"Gram matrix {fit.excitation.min_eigenvalue:.3g} (threshold 1e-9)")
+        rel = abs(fit.std.d_over_b / fit.d_over_b)
         if paper or rel <= opts.target_std or t_end + opts.extend_step > opts.max_duration + 1e-9:
             return fit
         t_end += opts.extend_step
@@ -546,12 +456,13 @@ def _slope(ts: deque[float], zs: deque[float]) -> float:
     return float(tc @ (z - z.mean()) / den) if den > 0 else 0.0
 
 
-def approach(driver: Driver, fit: BatchFit, opts: ApproachOptions) -> ApproachOutcome:
+def approach(driver: Driver, fit: VelocityLoopEstimate,
+             opts: ApproachOptions) -> ApproachOutcome:
     """Drive toward the plane at ``opts.speed`` until contact (or the ramp's end)."""
     rec = driver.rec
     dt = driver.dt
-    db = fit.d_over_b
-    sgn = math.copysign(1.0, fit.k)
+    db = width(fit)
+    sgn = math.copysign(1.0, fit.b_over_d)
     if not rec.phi:
         raise TaskAbort("target_lost", "no frame to start the approach from")
     z = rec.phi[-1] * db

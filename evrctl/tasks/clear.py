@@ -39,20 +39,24 @@ from typing import Any
 
 from evrctl.exceptions import ArgumentError, EvrError
 from evrctl.hardware.base import Plant
+from evrctl.identification.velocity_loop import VelocityLoopEstimate
 from evrctl.tasks._common import (
     PAPER_DURATION,
     PAPER_PERIOD,
     ApproachOptions,
-    BatchFit,
     Driver,
     MeasureOptions,
     TaskAbort,
     approach,
     check_positive,
+    initial_distance,
+    initial_distance_std,
     measure,
     nan_to_none,
     progress_bar,
-    sliding_estimates,
+    streaming_columns,
+    timeline_estimates,
+    width,
 )
 from evrctl.tasks.touch import Timeline, _excitation, _fmt, _leak_of, plot_timeline
 
@@ -287,7 +291,7 @@ def clear(
     drv = Driver(plant, leak=lk, max_blind=max_blind, progress=bar)
     mopts = MeasureOptions(exc_fn, excitation_time, period,
                            max(max_excitation_time, excitation_time), target_std, actuator_lag)
-    fit: BatchFit | None = None
+    fit: VelocityLoopEstimate | None = None
     status, message, reason = "ok", "", ""
     fits, passed, action = False, False, "none"
     m = math.nan
@@ -296,7 +300,7 @@ def clear(
         fit = measure(drv, mopts)
         from evrctl.synthesis.contact import fits_through
 
-        ow, ow_s = fit.d_over_b, fit.d_over_b_std
+        ow, ow_s = width(fit), fit.std.d_over_b
         m = 2.0 * ow_s if margin is None else float(margin)
         dec = fits_through(bw, ow, m)
         fits = dec.fits
@@ -348,21 +352,24 @@ def clear(
     nan = math.nan
     if fit is not None:
         t_seg, ua, tf, phi = rec.arrays("measure")
-        win = sliding_estimates(tf, phi, t_seg, ua, drv.dt, leak=fit.leak, tau=fit.tau,
-                                window=window)
+        try:
+            win = timeline_estimates(tf, phi, t_seg, ua, drv.dt, fit, window=window)
+            win.update(streaming_columns(rec, "measure"))
+        except (ValueError, EvrError):
+            win = {}
     return ClearResult(
         status=status, message=message,
-        opening_width=fit.d_over_b if fit else nan,
-        opening_width_std=fit.d_over_b_std if fit else nan,
-        initial_distance=fit.initial_distance if fit else nan,
-        initial_distance_std=fit.initial_distance_std if fit else nan,
+        opening_width=width(fit) if fit else nan,
+        opening_width_std=fit.std.d_over_b if fit else nan,
+        initial_distance=initial_distance(fit) if fit else nan,
+        initial_distance_std=initial_distance_std(fit) if fit else nan,
         body_width=bw, margin=m, fits=fits, action=action, passed=passed, reason=reason,
         excitation_time=m_end, timeline=Timeline.from_recorder(rec, win))
 
 
-def _pass(drv: Driver, fit: BatchFit, speed: float, distance: float) -> bool:
+def _pass(drv: Driver, fit: VelocityLoopEstimate, speed: float, distance: float) -> bool:
     """Hold the embodied speed (open loop) for ``distance``; False on contact."""
-    sgn = math.copysign(1.0, fit.k)
+    sgn = math.copysign(1.0, fit.b_over_d)
     dt = drv.dt
     f = 1.0 - drv.leak * dt
     # one step sets the emulated speed exactly (forward at `speed`, lateral zero)

@@ -12,10 +12,11 @@ target is the body's extent in that direction, in embodied units.
 Improvements over the paper's pipeline (the levers its Discussion names): the whole
 measurement phase is fitted in batch (not the last 3 s window), the regressor models
 the adapter's acceleration emulation and a first-order velocity loop of estimated
-time constant (see :mod:`evrctl.tasks._common`), and the oscillation is extended while
-the estimate's 1-sigma is above a target (adaptive excitation). The body extent is the
-median camera-to-target distance over the frames after contact (robust to noise,
-where the paper takes the minimum).
+time constant (:func:`evrctl.identification.velocity_loop.fit_velocity_loop`), and the
+oscillation is extended while the estimate's 1-sigma is above a target (adaptive
+excitation); the streaming estimator runs online and is recorded in the timeline. The
+body extent is the median camera-to-target distance over the frames after contact
+(robust to noise, where the paper takes the minimum).
 
 Only frames (``obs.phi``, ``obs.features["center"]``, ``obs.lost``,
 ``obs.frame_time``), ``obs.contact`` and the task's own commands are read;
@@ -46,24 +47,28 @@ from numpy.typing import NDArray
 
 from evrctl.exceptions import ArgumentError, EvrError
 from evrctl.hardware.base import Plant
+from evrctl.identification.velocity_loop import VelocityLoopEstimate
 from evrctl.tasks._common import (
     PAPER_AMPLITUDE,
     PAPER_DURATION,
     PAPER_PERIOD,
     ApproachOptions,
-    BatchFit,
     Driver,
     MeasureOptions,
     Recorder,
     TaskAbort,
     approach,
     check_positive,
+    initial_distance,
+    initial_distance_std,
     list_json,
     measure,
     nan_to_none,
     paper_excitation,
     progress_bar,
-    sliding_estimates,
+    streaming_columns,
+    timeline_estimates,
+    width,
 )
 
 __all__ = [
@@ -106,7 +111,12 @@ class Timeline:
         Phase of each frame.
     window : Mapping[str, ndarray]
         The paper's 3 s sliding-window estimates over the measurement phase: ``t``,
-        ``d_over_b``, ``distance``, ``velocity``.
+        ``d_over_b``, ``distance``, ``velocity`` (:func:`evrctl.identification.sliding_fit`
+        on the batch fit's velocity-loop regressor), and ``streaming_d_over_b``,
+        ``streaming_distance``, ``streaming_velocity``: the online
+        :class:`~evrctl.identification.streaming.SlidingWindowEstimator` at each frame
+        (double-integrator model, leak removed, velocity loop not modelled; the reported
+        width comes from the whole-phase batch fit).
     """
 
     t: FloatArray
@@ -292,6 +302,8 @@ def plot_timeline(tl: Timeline, *, title: str, truth: Mapping[str, float] | None
         axes[0, 0].plot(w["t"], w["d_over_b"], label="3 s window")
         axes[1, 0].plot(w["t"], w["distance"])
         axes[2, 0].plot(w["t"], w["velocity"])
+        if "streaming_d_over_b" in w and len(w["streaming_d_over_b"]) == len(w["t"]):
+            axes[0, 0].plot(w["t"], w["streaming_d_over_b"], ":", label="streaming (online)")
     if "target_width" in truth:
         axes[0, 0].axhline(truth["target_width"], ls="--", c="k", label="truth")
     axes[0, 0].set_ylabel("width d/b")
@@ -491,7 +503,7 @@ def touch(
                            target_std, actuator_lag, estimator=estimator, window=window)
     aopts = ApproachOptions(approach_speed, 0.0, kp, kd, derivative_filter, float(lateral_sign),
                             contact, stall_time, dwell, extra_time=5.0)
-    fit: BatchFit | None = None
+    fit: VelocityLoopEstimate | None = None
     status, message = "ok", ""
     ext = sem = ct = cspeed = math.nan
     cby = ""
@@ -523,7 +535,7 @@ def touch(
                    window, direction)
 
 
-def _result(drv: Driver, fit: BatchFit | None, status: str, message: str, ext: float,
+def _result(drv: Driver, fit: VelocityLoopEstimate | None, status: str, message: str, ext: float,
             sem: float, ct: float, cby: str, cspeed: float, speed: float, window: float,
             direction: str | None) -> TouchResult:
     rec = drv.rec
@@ -532,21 +544,22 @@ def _result(drv: Driver, fit: BatchFit | None, status: str, message: str, ext: f
     if fit is not None:
         t_seg, ua, tf, phi = rec.arrays("measure")
         try:
-            win = sliding_estimates(tf, phi, t_seg, ua, drv.dt, leak=fit.leak, tau=fit.tau,
-                                    window=window)
-        except (ValueError, np.linalg.LinAlgError):
+            win = timeline_estimates(tf, phi, t_seg, ua, drv.dt, fit, window=window)
+            win.update(streaming_columns(rec, "measure"))
+        except (ValueError, EvrError, np.linalg.LinAlgError):
             win = {}
-        db, db_s = fit.d_over_b, fit.d_over_b_std
+        db, db_s = width(fit), fit.std.d_over_b
         rel_ext = math.hypot(db_s / db, sem / ext) if math.isfinite(ext) and ext > 0 else nan
         ext_s = ext * rel_ext if math.isfinite(ext) else nan
         m_end = sum(1 for p in rec.phase if p == "measure") * drv.dt
         return TouchResult(
             status=status, message=message, target_width=db, target_width_std=db_s,
-            initial_distance=fit.initial_distance, initial_distance_std=fit.initial_distance_std,
+            initial_distance=initial_distance(fit),
+            initial_distance_std=initial_distance_std(fit),
             body_extent=ext, body_extent_std=ext_s, contact_time=ct, contact_by=cby,
             contact_speed=cspeed, approach_speed=speed, excitation_time=m_end,
-            actuator_lag=fit.tau, actuator_lag_std=math.sqrt(max(fit.cov[3, 3], 0.0)),
-            residual_rms=fit.residual_rms, n_frames=fit.n_frames, direction=direction,
+            actuator_lag=fit.lag, actuator_lag_std=fit.lag_std,
+            residual_rms=fit.residual_rms, n_frames=fit.n_samples, direction=direction,
             timeline=Timeline.from_recorder(rec, win))
     m_end = sum(1 for p in rec.phase if p == "measure") * drv.dt
     return TouchResult(
