@@ -1,70 +1,81 @@
-"""Sweep throughput: 8 jump cells on one worker vs two (process pool and Dask LocalCluster).
+"""Sweep throughput: 8 jump cells on one worker vs two.
 
-Prints the wall time of each backend and the speed-up over one worker, measured in the
-same run, and checks that every backend wrote the same ``results.csv``. The Dask cluster
-(2 worker processes on 127.0.0.1) is started and warmed up (evrctl imported on each
-worker) before the timed sweep, as a long-lived cluster would be; the process pool is
-timed cold (its start-up is part of the figure).
+Backends, all measured in this run on the same 8 cells (``render="projected"``):
 
-Run: ``python benchmarks/bench_sweep.py`` (``--cells 4`` for a quicker look).
+* in process (1 worker) -- the baseline;
+* a Dask ``LocalCluster`` with 1 and with 2 worker processes on 127.0.0.1, each started
+  and warmed up (one jump cell run on every worker, so MuJoCo, CasADi and the imports are
+  loaded) before the timed sweep, as a long-lived cluster would be;
+* the local process pool with 2 workers, timed cold (its start-up is part of the figure).
+
+Prints wall times, the speed-ups and whether every backend wrote the same
+``results.csv``. Target: 2 workers >= 1.6x faster than 1. On a machine whose cores are
+busy with other work the ratio is capped by what the scheduler gives; the load average is
+printed alongside.
+
+Run: ``python benchmarks/bench_sweep.py``.
 """
 
 from __future__ import annotations
 
-import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
-from evrctl.sweep import sweep
+from evrctl.sweep import Cell, run_cell, sweep
 
-GRID_8 = {"distance": [1.0, 2.5, 3.0, 4.0], "tau": [0.1, 0.15]}
+GRID = {"distance": [1.0, 2.5, 3.0, 4.0], "tau": [0.1, 0.15]}
+BASE: dict[str, Any] = {"render": "projected"}
 
 
-def _timed(label: str, **kw: object) -> tuple[float, str]:
-    out = Path(tempfile.mkdtemp(prefix=f"bench_sweep_{label}_"))
+def _timed(label: str, **kw: Any) -> tuple[float, str]:
+    out = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     t0 = time.perf_counter()
-    res = sweep("jump", kw.pop("grid"), base={"render": "projected"}, out=out,  # type: ignore[arg-type]
-                progress=False, figures=False, **kw)  # type: ignore[arg-type]
+    res = sweep("jump", GRID, base=BASE, out=out, progress=False, figures=False, **kw)
     wall = time.perf_counter() - t0
-    statuses = sorted({r["status"] for r in res.rows})
-    print(f"{label:<26} {wall:7.2f} s  ({len(res.rows)} cells on {res.backend}; "
-          f"status {', '.join(statuses)})")
+    statuses = ", ".join(sorted({str(r["status"]) for r in res.rows}))
+    print(f"{label:<34} {wall:7.2f} s  ({len(res.rows)} cells; status {statuses})")
     return wall, (out / "results.csv").read_text()
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cells", type=int, default=8, choices=(2, 4, 8))
-    args = ap.parse_args()
-    grid = dict(GRID_8)
-    if args.cells <= 4:
-        grid["tau"] = [0.1]
-    if args.cells == 2:
-        grid["distance"] = [1.0, 3.0]
+def _warm_cluster(n_workers: int) -> Any:
+    from dask.distributed import Client, LocalCluster
 
-    one, csv_one = _timed("1 worker (in process)", grid=grid, workers=1)
-    pool, csv_pool = _timed("2 workers (process pool)", grid=grid, workers=2)
-    ratios = {"process pool": one / pool}
-    csvs = {"process pool": csv_pool}
+    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None)
+    with Client(cluster) as client:
+        warm = Cell("jump", {**BASE, "distance": 2.0}, 0, 99)
+        client.run(run_cell, warm)  # on every worker
+    return cluster
+
+
+def main() -> None:
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    one, csv_one = _timed("1 worker, in process", workers=1)
+    results = {}
     try:
-        from dask.distributed import Client, LocalCluster
+        import dask.distributed  # noqa: F401
     except ImportError:
-        print("dask.distributed not installed: skipping the LocalCluster measurement")
+        print("dask.distributed not installed: skipping the LocalCluster measurements")
     else:
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          host="127.0.0.1", dashboard_address=None) as cluster:
-            with Client(cluster) as client:
-                client.run(lambda: __import__("evrctl.sweep") and None)
-                client.run(lambda: __import__("evrctl.tasks.jump") and None)
-            dask, csv_dask = _timed("2 workers (Dask cluster)", grid=grid,
-                                    scheduler=cluster.scheduler_address)
-        ratios["Dask LocalCluster"] = one / dask
-        csvs["Dask LocalCluster"] = csv_dask
-    for name, r in ratios.items():
-        same = "same CSV" if csvs[name] == csv_one else "CSV DIFFERS"
-        print(f"speed-up, 2 workers ({name}) / 1 worker: {r:.2f}x  ({same} as 1 worker; "
-              f"target >= 1.6x)")
+        for n in (1, 2):
+            cluster = _warm_cluster(n)
+            try:
+                results[f"Dask LocalCluster, {n} worker{'s' if n > 1 else ''}"] = _timed(
+                    f"Dask LocalCluster, {n} worker(s), warm", scheduler=cluster.scheduler_address)
+            finally:
+                cluster.close()
+    results["process pool, 2 workers"] = _timed("process pool, 2 workers, cold", workers=2)
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    for name, (wall, csv) in results.items():
+        same = "same CSV" if csv == csv_one else "CSV DIFFERS"
+        print(f"speed-up of {name} over 1 worker in process: {one / wall:.2f}x ({same})")
+    if "Dask LocalCluster, 1 worker" in results and "Dask LocalCluster, 2 workers" in results:
+        r = results["Dask LocalCluster, 1 worker"][0] / results["Dask LocalCluster, 2 workers"][0]
+        print(f"speed-up of the 2-worker over the 1-worker LocalCluster: {r:.2f}x "
+              "(target >= 1.6x)")
 
 
 if __name__ == "__main__":
