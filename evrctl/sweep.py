@@ -69,14 +69,14 @@ PRESETS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "one_factor": True,
         "trials": 1,
-        "base": {},
+        "base": {"render": "image"},
     },
     # Worst-case pixel quantisation: round(p + delta) - delta, delta in [-0.5, 0.5].
     ("jump", "quantization"): {
         "grid": {"quantization_offset": [round(-0.5 + k / 25, 4) for k in range(26)]},
         "one_factor": True,
         "trials": 1,
-        "base": {},
+        "base": {"render": "projected"},  # the offset applies to the projected camera
     },
     # Table 1: initial distance x b, 15 cm target, 5 trials.
     ("touch", "table1"): {
