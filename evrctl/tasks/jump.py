@@ -777,7 +777,9 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
 
     # 3.-4. oscillate, identify, adapt -----------------------------------------------
     rec.begin("oscillation")
-    kappa = lf.kappa
+    # the lift's g/d is rough (it overestimates by up to ~3x): plan the first oscillation
+    # for a third of it, so that even then the legs never need to pull (weak gravity)
+    kappa = lf.kappa / 3.0
     omega = 2.0 * math.pi * f_osc
     A = amp * stroke
     lim = oscillation_limit(kappa, omega, stroke, 0.5)
