@@ -143,6 +143,7 @@ _SLIDE_DAMPING = 5.0  # N s/m, only while the legs are switched off
 # keeps partly covered (anti-aliased) pixels, whose hue stays red on a dark background.
 _HSV_LOW = (170, 120, 25)
 _HSV_HIGH = (10, 255, 255)
+_COS45 = math.sqrt(0.5)
 _SURFACES = ("landing platform", "landing platform side", "start platform",
              "start platform side", "ground")
 
@@ -721,15 +722,35 @@ class MujocoJumper:
         return s
 
     def _classify(self) -> str:
-        """Surface of the current contacts (failure surfaces take precedence)."""
+        """Surface of the current contacts (failure surfaces take precedence).
+
+        A contact with a platform is on its *top face* when its normal is within
+        45 degrees of vertical and its point lies within the contact's own penetration
+        (plus 1 mm) of the top plane, inside the face's horizontal extent: the foot was
+        above the top one step earlier and came down onto it. MuJoCo places the point
+        midway through the penetration, so a fast landing (about 6 mm in one 1 ms step
+        at 6 m/s) sits several millimetres below the top, which a fixed height threshold
+        would call the side. A side hit has a horizontal normal, or a point further below
+        the top than its penetration.
+        """
         d = self._data
         n = d.ncon
-        geoms = d.contact.geom[:n]
-        pos = d.contact.pos[:n]
+        con = d.contact
+        geoms = con.geom[:n]
+        pos = con.pos[:n]
+        nz = np.abs(con.frame[:n, 2])
+        depth = np.maximum(-con.dist[:n], 0.0)
         surfaces = set()
-        for (g1, g2), p in zip(geoms, pos, strict=True):
+        for i in range(n):
+            g1, g2 = int(geoms[i, 0]), int(geoms[i, 1])
             g = g1 if g1 in (self._geom_floor, self._geom_start, self._geom_landing) else g2
-            top = p[2] >= _TOP - 2e-3
+            if g == self._geom_floor:
+                surfaces.add("ground")
+                continue
+            p = pos[i]
+            lo, hi = self._boxes[0] if g == self._geom_start else self._boxes[1]
+            top = bool(nz[i] >= _COS45 and _TOP - p[2] <= depth[i] + 1e-3
+                       and lo[0] - 1e-3 <= p[0] <= hi[0] + 1e-3)
             if g == self._geom_landing:
                 surfaces.add("landing platform" if top else "landing platform side")
             elif g == self._geom_start:

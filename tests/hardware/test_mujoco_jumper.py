@@ -352,3 +352,57 @@ def test_truth_informed_jump_lands_on_the_line(kw: dict) -> None:
     assert f is not None and f.landed_on_platform
     assert abs(f.aim_error) < 0.015
     assert obs.truth["body_pitch"] == pytest.approx(TILT, abs=math.radians(3.0))
+
+
+
+def _thrown(x: float, z: float, vx: float, vz: float) -> tuple[Flight, float, float]:
+    """Throw the robot from ``(line_x + x, z)`` with velocity ``(vx, vz)``.
+
+    Returns the first flight, the largest penetration and the largest depth of a contact
+    point below the platform top at the landing state (m).
+    """
+    import mujoco
+
+    plant = MujocoJumper(distance=3.0)
+    plant.reset(seed=0)
+    d = plant._data
+    d.qpos[0], d.qpos[2] = plant._line_x + x, z
+    d.qvel[:] = 0.0
+    d.qvel[0], d.qvel[2] = vx, vz
+    mujoco.mj_forward(plant._model, d)
+    for _ in range(3000):
+        flights = plant.step(0.0).truth["flights"]
+        if flights:
+            n = d.ncon  # the contacts of the landing state
+            pen = float(-d.contact.dist[:n].min())
+            below = float((4.0 - d.contact.pos[:n, 2]).max())
+            return flights[0], pen, below
+    raise AssertionError("no landing")
+
+
+@pytest.mark.parametrize(("x", "dz", "vx", "vz"), [
+    (0.0, 0.4, 0.0, -6.0),    # 6.5 m/s at contact, middle of the top
+    (0.1, 0.6, 2.0, -9.0),    # 9.8 m/s: ~6 mm penetration in the contact step
+    (-0.6, 0.5, 6.0, -5.0),   # fast and slanted (8 m/s), toward the far side
+])
+def test_fast_landing_on_the_top_face_is_a_success(x: float, dz: float, vx: float,
+                                                   vz: float) -> None:
+    f, pen, below = _thrown(x, 4.0 + dz, vx, vz)
+    assert f.takeoff_surface == "start platform"
+    assert f.landing_surface == "landing platform"
+    assert f.landed_on_platform
+    assert abs(f.landing_position[0] - f.line_x) < 1.0
+    if vz <= -9.0:  # deeper than a fixed 2 mm height threshold allows
+        assert pen > 5e-3 and below > 2e-3
+
+
+@pytest.mark.parametrize(("x", "z", "vx", "vz"), [
+    (-1.6, 3.7, 6.0, 0.0),    # 30 cm below the top
+    (-1.8, 3.9, 8.0, 2.0),    # 2.5 cm below the top edge, fast
+])
+def test_hitting_the_side_face_is_a_miss(x: float, z: float, vx: float, vz: float) -> None:
+    f, _, below = _thrown(x, z, vx, vz)
+    assert f.landing_surface == "landing platform side"
+    assert not f.landed_on_platform
+    assert f.landing_position[0] < f.line_x - 1.0  # in front of the face (x = line - 1)
+    assert below > 5e-3  # the contact is on the face, below the top
