@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
@@ -33,8 +33,22 @@ SUBCOMMANDS.append(("sweep", "evrctl.sweep",
                     "run a parameter grid of a task on processes or a Dask cluster"))
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser with every registered subcommand."""
+def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentParser:
+    """Build the argument parser.
+
+    Parameters
+    ----------
+    commands : collection of str, optional
+        Subcommands whose modules are imported and whose full options are built; the
+        others are listed (name and one-line help) without importing their modules.
+        Default: all of them. :func:`main` passes only the command being run, so that
+        ``evrctl jump`` does not pay for importing the other behaviours.
+
+    Examples
+    --------
+    >>> build_parser(commands=("jump",)).parse_args(["jump", "--seed", "3"]).seed
+    3
+    """
     parser = argparse.ArgumentParser(
         prog="evrctl",
         description=(
@@ -47,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"evrctl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, module_name, help_text in SUBCOMMANDS:
+        if commands is not None and name not in commands:
+            sub.add_parser(name, help=help_text)  # listed only; never parsed
+            continue
         module = importlib.import_module(module_name)
         sp = sub.add_parser(name, help=help_text, description=module.__doc__ and
                             module.__doc__.strip().splitlines()[0])
@@ -55,10 +72,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command_name(argv: Sequence[str]) -> str | None:
+    """The subcommand of ``argv`` (the first token that is not an option), if any."""
+    names = {name for name, _, _ in SUBCOMMANDS}
+    for token in argv:
+        if not token.startswith("-"):
+            return token if token in names else None
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    name = _command_name(args_list)
+    parser = build_parser(commands=None if name is None else (name,))
+    args = parser.parse_args(args_list)
     run = getattr(args, "_run", None)
     if run is None:
         parser.print_help()

@@ -621,6 +621,8 @@ class MujocoJumper:
              np.array([_START_EDGE, 1.0, _TOP])),
             (np.array([self._line_x - 1.0, -1.0, 0.0]), np.array([self._line_x + 1.0, 1.0, _TOP])),
         )
+        self._box_bounds = tuple((tuple(float(v) for v in lo), tuple(float(v) for v in hi))
+                                 for lo, hi in self._boxes)
         self._init_qpos = d.qpos.copy()
         self._init_qvel = d.qvel.copy()
         self._init_act = d.act.copy()
@@ -657,7 +659,6 @@ class MujocoJumper:
                       "mjRND_HAZE"):
                 flags[getattr(mj.mjtRndFlag, f)] = 0
             self._cam_id = mj.mj_name2id(m, mj.mjtObj.mjOBJ_CAMERA, "eye")
-        self._rot = np.zeros(9)
         st = mj.mjtState
         self._spec = int(st.mjSTATE_QPOS | st.mjSTATE_QVEL | st.mjSTATE_ACT
                          | st.mjSTATE_WARMSTART | st.mjSTATE_CTRL)
@@ -795,30 +796,40 @@ class MujocoJumper:
 
     # --------------------------------------------------------------- measuring
     def _line_row(self) -> tuple[float | None, str | None]:
-        """Exact (unquantised) mean row of the visible line, or ``None`` and a reason."""
-        mj, d = self._mj, self._data
-        c = d.qpos[0:3]
-        mj.mju_quat2Mat(self._rot, d.qpos[3:7])
-        r = self._rot.reshape(3, 3)
-        fwd, up, right = r[:, 0], r[:, 2], -r[:, 1]
-        ends = np.array([[self._line_x, -self._line_half_width, self._line_z],
-                         [self._line_x, self._line_half_width, self._line_z]]) - c
-        depth = ends @ fwd
+        """Exact (unquantised) mean row of the visible line, or ``None`` and a reason.
+
+        Scalar float arithmetic (a few dozen operations per frame: faster than NumPy on
+        3-vectors).
+        """
+        q = self._data.qpos
+        cx, cyy, cz = float(q[0]), float(q[1]), float(q[2])
+        w, x, y, z = float(q[3]), float(q[4]), float(q[5]), float(q[6])
+        # columns of the rotation matrix of the unit quaternion (w, x, y, z)
+        fx, fy_, fz = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)
+        ly, lyy, lz = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)
+        ux, uy, uz = 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)
+        # right = -left (the body's -y axis)
+        ex, ez = self._line_x - cx, self._line_z - cz
+        hw = self._line_half_width
+        ends = [[ex, -hw - cyy, ez], [ex, hw - cyy, ez]]
+        depth = [e[0] * fx + e[1] * fy_ + e[2] * fz for e in ends]
         near = 1e-3
         if depth[0] <= near and depth[1] <= near:
             return None, "line behind the camera"
         if depth[0] <= near or depth[1] <= near:
             i, j = (0, 1) if depth[0] <= near else (1, 0)
-            s = (near - depth[j]) / (depth[i] - depth[j])
-            ends[i] = ends[j] + s * (ends[i] - ends[j])
+            sc = (near - depth[j]) / (depth[i] - depth[j])
+            ends[i] = [ends[j][k] + sc * (ends[i][k] - ends[j][k]) for k in range(3)]
             depth[i] = near
         f = self._f_true
         cc = (self.resolution - 1) / 2
-        cols = cc + f * (ends @ right) / depth
-        rows = cc - f * (ends @ up) / depth
+        cols = [cc - f * (e[0] * ly + e[1] * lyy + e[2] * lz) / dp
+                for e, dp in zip(ends, depth, strict=True)]
+        rows = [cc - f * (e[0] * ux + e[1] * uy + e[2] * uz) / dp
+                for e, dp in zip(ends, depth, strict=True)]
         lo_c, hi_c = -0.5, self.resolution - 0.5
-        c0, c1 = float(cols[0]), float(cols[1])
-        r0, r1 = float(rows[0]), float(rows[1])
+        c0, c1 = cols
+        r0, r1 = rows
         if c0 > c1:
             c0, c1, r0, r1 = c1, c0, r1, r0
         a, b = max(c0, lo_c), min(c1, hi_c)
@@ -829,9 +840,10 @@ class MujocoJumper:
         if not (-0.5 < row < self.resolution - 0.5):
             return None, "line left the image"
         # occlusion by the platforms (ray to the line point straight ahead)
-        target = np.array([self._line_x, min(max(float(c[1]), -1.0), 1.0), self._line_z])
-        for lo, hi in self._boxes:
-            if _segment_hits_box(np.asarray(c, dtype=np.float64), target, lo, hi):
+        p0 = (cx, cyy, cz)
+        p1 = (self._line_x, min(max(cyy, -1.0), 1.0), self._line_z)
+        for lo, hi in self._box_bounds:
+            if _segment_hits_box(p0, p1, lo, hi):
                 return None, "line hidden by a platform"
         return row, None
 
@@ -1093,12 +1105,12 @@ class MujocoJumper:
                 f"fps={self._fps:g})")
 
 
-def _segment_hits_box(p0: NDArray[np.float64], p1: NDArray[np.float64],
-                      lo: NDArray[np.float64], hi: NDArray[np.float64]) -> bool:
+def _segment_hits_box(p0: tuple[float, float, float], p1: tuple[float, float, float],
+                      lo: tuple[float, ...], hi: tuple[float, ...]) -> bool:
     """Whether the open segment ``p0 -> p1`` passes through the box ``[lo, hi]`` (slabs)."""
     t0, t1 = 0.0, 1.0
     for i in range(3):
-        a, dd = float(p0[i]), float(p1[i] - p0[i])
+        a, dd = p0[i], p1[i] - p0[i]
         if abs(dd) < 1e-12:
             if a <= lo[i] or a >= hi[i]:
                 return False
