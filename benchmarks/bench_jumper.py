@@ -6,12 +6,17 @@ Prints
   calling ``step`` every millisecond (target >= 20x real time);
 * image mode: milliseconds per rendered and measured 200 x 200 frame (best of 3 runs of
   60 frames) with the offscreen buffer equal to the camera size, and the same scene with
-  the paper's 5000 x 5000 buffer, and their ratio.
+  the paper's 5000 x 5000 buffer, and their ratio;
+* the whole command ``evrctl jump --render projected`` in fresh processes (best of 5 wall
+  seconds, the acceptance target is 1.5 s) next to the cost of its imports alone
+  (``import evrctl, mujoco`` and the SciPy subpackages the identification imports).
 """
 
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import time
 
 from evrctl.hardware.mujoco_jumper import MujocoJumper
@@ -20,7 +25,7 @@ from evrctl.hardware.mujoco_jumper import MujocoJumper
 def _frame_loop(plant: MujocoJumper, seconds: float) -> float:
     """Hover under a PD on phi at the frame rate; returns wall seconds."""
     obs = plant.reset(seed=0)
-    phi0 = obs.phi if obs.phi is not None else 0.0
+    phi0 = float(obs.phi) if obs.phi is not None else 0.0
     balance = 49.05
     u = balance
     prev = 0.0
@@ -29,7 +34,7 @@ def _frame_loop(plant: MujocoJumper, seconds: float) -> float:
         obs = plant.step_many(u, plant.steps_to_next_frame)
         if obs.phi is not None:
             target = 0.01 * math.sin(2 * math.pi * obs.t)  # about 3 cm at 3 m
-            e = target - (obs.phi - phi0)
+            e = target - (float(obs.phi) - phi0)
             u = balance + 3000.0 * e + 300.0 * (e - prev) * 60.0 / 60.0
             u = max(u, 0.0)
             prev = e
@@ -60,7 +65,28 @@ def _render_ms(offscreen: int | None, frames: int, repeats: int = 3) -> float:
         return best
 
 
+def _fresh(argv: list[str], repeats: int = 5) -> float:
+    """Best wall seconds of ``python argv`` in a fresh process."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, *argv], check=True, stdout=subprocess.DEVNULL)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _command_times() -> None:
+    cmd = _fresh(["-m", "evrctl.cli", "jump", "--render", "projected", "--no-progress"])
+    base = _fresh(["-c", "import evrctl, mujoco"])
+    sci = _fresh(["-c", "import evrctl, mujoco, scipy.optimize, scipy.signal"])
+    print(f"evrctl jump --render projected (fresh): {cmd:.3f} s wall, best of 5 "
+          f"({cmd / 1.5:.2f} x the 1.5 s target)")
+    print(f"  imports: evrctl + mujoco {base:.3f} s; + scipy.optimize/signal {sci:.3f} s "
+          f"({(sci - base) / cmd:.0%} of the command)")
+
+
 def main() -> None:
+    _command_times()
     sim = 30.0
     proj = MujocoJumper(render="projected", seed=0)
     wall_f = _frame_loop(proj, sim)

@@ -259,7 +259,11 @@ class Flight:
         Body velocity ``(vx, vy, vz)`` (m/s) one step after take-off (free flight).
     takeoff_surface, landing_surface : str
         ``"start platform"``, ``"landing platform"`` (its top face), ``"landing platform
-        side"``, ``"start platform side"`` or ``"ground"``.
+        side"``, ``"start platform side"`` or ``"ground"``. A platform contact is on the
+        top face when its normal is within 45 degrees of vertical and its point lies
+        within its own penetration (+ 1 mm) of the top plane, so a fast landing that
+        penetrates several millimetres in its first 1 ms step is still a top landing;
+        a side hit has a horizontal normal or lies deeper.
     line_x, distance : float
         Line position and the camera-to-line distance at the start (m).
 
