@@ -1013,15 +1013,10 @@ def evaluate_jump(result: JumpResult) -> JumpResult:
     if flight is None:
         out = JumpOutcome(False, False, None, None, None, dist, truth, errors)
     else:
+        # the plant classifies the first contact by face geometry (top vs side)
         surface = str(flight.landing_surface)
-        x = float(flight.landing_position[0])
-        line_x = float(getattr(flight, "line_x", x))
-        # A fast foot can penetrate a few mm in the 1 ms step that first detects the contact,
-        # which the plant then reports as the platform's *side*; the side faces are 1 m
-        # from the line, so a first contact within 0.85 m of the line is on the top face.
-        if surface == "landing platform side" and abs(x - line_x) <= 0.85:
-            surface = "landing platform"
-        out = JumpOutcome(True, surface == "landing platform",
+        on_top = bool(getattr(flight, "landed_on_platform", surface == "landing platform"))
+        out = JumpOutcome(True, on_top,
                           tuple(float(v) for v in flight.landing_position),  # type: ignore[arg-type]
                           float(flight.aim_error), surface, float(flight.distance), truth,
                           errors)
