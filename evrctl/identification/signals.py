@@ -488,7 +488,9 @@ def exponential_filter(
 
     ``y_k(t) = (f_k * u)(t)`` with ``f_k(t) = exp(-t/tau_k)/tau_k`` and zero initial
     state at ``t_u[0]``, computed by the exact discretisation of the held command
-    (``scipy.signal.lfilter`` on uniform grids, a vectorised recursion otherwise).
+    (on uniform grids a doubling prefix scan of the recursion ``z_k = a z_{k-1} + r_k``,
+    ``log2 M`` vectorised passes, equal to ``scipy.signal.lfilter`` to ~1e-15 without
+    importing ``scipy.signal``, which costs ~0.5 s; a vectorised recursion otherwise).
 
     Returns
     -------
@@ -510,8 +512,6 @@ def exponential_filter(
 
 
 def _exp_filter_knots(tu: FloatArray, uu: FloatArray, tau: FloatArray, hold: str) -> FloatArray:
-    from scipy.signal import lfilter
-
     n_in, m = uu.shape
     nt = tau.size
     y = np.zeros((n_in, nt, m))
@@ -531,7 +531,14 @@ def _exp_filter_knots(tu: FloatArray, uu: FloatArray, tau: FloatArray, hold: str
         e2 = _expn(2, x)
         for i in range(nt):
             r = uu[:, :-1] * e1[i] + slope * (tau[i] * e2[i])
-            z = lfilter([1.0], [1.0, -a[i]], r, axis=1)
+            # z_k = a z_{k-1} + r_k by doubling: after the pass with shift s, z_k holds
+            # sum_{j=0}^{2s-1} a^j r_{k-j}; each pass adds a^s times the block before it
+            z = r.copy()
+            shift, a_pow = 1, float(a[i])
+            while shift < z.shape[1]:
+                z[:, shift:] += a_pow * z[:, :-shift]
+                shift *= 2
+                a_pow *= a_pow
             y[:, i, 1:] = z
         return y
     x = h[np.newaxis, :] / tau[:, np.newaxis]  # (nt, m-1)
