@@ -15,19 +15,27 @@ the line, commands in the embodied unit of the leg actuator)
    with a constant gain, so the height follows ``kappa Te^2 (e^x - 1 - x - x^2/2)``
    (``x = (t - t_lift)/Te``) with ``kappa = g/d``, whatever the lag: a grid search in
    ``t_lift`` with linear least squares in ``kappa`` gives the hover command ``u_h`` and
-   a first embodied distance ``u_h / kappa`` (about +-30 %).
+   a first embodied distance ``u_h / kappa``. The lift runs until the body has risen
+   ``0.06`` (multiples of ``d``, a few pixels at 200 px): the fit then overestimates
+   ``kappa`` by at most about 1.6x (3x with a 0.03 rise).
 2. **Stroke.** A PID in embodied units climbs at constant speed until ``phi`` stops rising
    (the top of the stroke); the seated reading is the bottom. The stroke ``S`` is in
    multiples of ``d``.
 3. **Oscillation.** At mid-stroke the body oscillates (default 10 s at 1 Hz, amplitude
    ``S / 8``) under the same PID with the reference's acceleration fed forward, while the
-   commands (1 kHz) and frames are recorded. After ``min(3 s, T/2)`` a preliminary
-   identification retunes the loop (gain, hover, lag lead).
+   commands (1 kHz) and frames are recorded. The frequency and amplitude are planned
+   for half the lift's ``kappa`` (its overestimate), so that the downward acceleration
+   stays below half of gravity and the legs never need to pull (weak gravity: slower,
+   not larger). After ``min(3 s, T/2)`` a preliminary identification retunes the loop
+   (gain, hover, lag lead).
 4. **Identification** (:func:`~evrctl.identification.fit_impulse_response`, first-order
    model by default): embodied distance, gravity ``g_b`` and the lag, with 1-sigma.
    **Adaptive excitation** (the bees and gerbils of the paper): while the relative
    1-sigma of the distance is above ``target_std`` the oscillation continues, 1.5x more
-   vigorous (within the stroke and the no-pull limit), each round recorded.
+   vigorous (within the stroke and the no-pull limit), each round recorded. When the
+   data break the model (identification fails: contact, a stop, the feet lifting) the
+   next round is gentler -- half the amplitude, restarted at mid-stroke -- and is fitted
+   on its own data.
 5. **Test hop** (the paper's suggestion, Discussion of the jumping experiment): what the
    oscillation cannot observe -- the legs' and feet's mass dragged at take-off, the
    pre-load, launch losses -- is measured, not assumed. Seated at the bottom, the robot
@@ -39,7 +47,8 @@ the line, commands in the embodied unit of the leg actuator)
    ``(e_T sin θ, e_T cos θ)`` to first foot contact at ``z = S cos θ`` (the legs extended,
    the body tilted) at horizontal distance 1 -- i.e. the task aims the body at the line
    at first contact, accounting for the push and the landing posture.
-6. **Jump.** Tilt 20 degrees, pre-load ``0.98 cos θ g_b`` (seated), plan with
+6. **Jump.** Tilt 20 degrees (minimum-jerk over 1 s: a sudden ankle step tips a light
+   robot over its feet under weak gravity), pre-load ``0.98 cos θ g_b`` (seated), plan with
    :func:`~evrctl.synthesis.plan_jump` on the identified lag (displacement ``0.9 S`` in
    embodied units, so the legs do not hit their stop during the push), push for 0.25 s
    in open loop applying ``u_plan + cos θ g_b``, switch the legs off, fly.
@@ -722,7 +731,7 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
     plant.set_legs_enabled(True)
 
     # 1. lift ------------------------------------------------------------------
-    phi_b, lf = lift(rec, u_start=u0, doubling=dbl, rise=0.03)
+    phi_b, lf = lift(rec, u_start=u0, doubling=dbl, rise=0.06)
     st["phi_b"], st["lift"] = phi_b, lf
     ft, _ = rec.frames()
     fp = float(np.median(np.diff(ft))) if ft.size > 2 else 1.0 / 60.0
@@ -779,7 +788,7 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
     rec.begin("oscillation")
     # the lift's g/d is rough (it overestimates by up to ~3x): plan the first oscillation
     # for a third of it, so that even then the legs never need to pull (weak gravity)
-    kappa = lf.kappa / 3.0
+    kappa = lf.kappa / 2.0
     omega = 2.0 * math.pi * f_osc
     A = amp * stroke
     lim = oscillation_limit(kappa, omega, stroke, 0.5)
@@ -794,7 +803,7 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
     def osc(t: float) -> tuple[float, float, float, float]:
         a, w, t0 = amp_now[0], omega, phase0[0]
         x = t - t0
-        env = min(max((t - t_s) / ramp, 0.0), 1.0)
+        env = min(max((t - t0) / ramp, 0.0), 1.0)
         s, c = math.sin(w * x), math.cos(w * x)
         return (mid + env * a * s, env * a * w * c, -env * a * w * w * s,
                 -env * a * w ** 3 * c)
@@ -824,6 +833,14 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
             est = None
             if st.get("estimate") is not None:  # a later round spoilt it: keep the best
                 break
+            # the data broke the model (contact, stop, feet lifting): a gentler round on
+            # fresh data (half the amplitude, restarted smoothly at mid-stroke)
+            amp_now[0] *= 0.5
+            phase0[0] = rec.t
+            t_fit = rec.t
+            t_r = rec.t
+            track(rec, ctl, osc, max(0.6 * T_osc, 5.0), phi_b=phi_b)
+            continue
         if est is not None:
             rounds.append(AdaptiveRound(k, t_r, rec.t, amp_now[0], omega / (2 * math.pi),
                                         float(est.distance), float(est.std.distance)))
@@ -883,14 +900,17 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
     # with u >= 0: push over a shorter displacement then (the bound scales linearly)
     def fit_stroke(v: float) -> bool:
         nonlocal stroke_e
+        # margin both ways: a test-hop correction may ask for a slower or faster launch
+    # (the plan is checked at v / 1.1 for the slow bound and at 1.1 v for the fast one)
         try:
-            plan_for(v * 1.1, bias_v)
+            plan_for(v / 1.1, bias_v)
         except InfeasibleJump as exc:
             lo = exc.achievable
-            if umax is None and lo is not None and lo > v * 1.1:
-                stroke_e *= 0.9 * v / lo
+            if umax is None and lo is not None and lo > v / 1.1:
+                stroke_e *= 0.9 * (v / 1.1) / lo
                 return True
             raise
+        plan_for(v * 1.1, bias_v)
         return False
 
     if fit_stroke(v_plan):
@@ -920,7 +940,13 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
     st["plan"] = plan
     st["launch"].update({"v_launch": v_plan, "bias": bias, "flight_time": tf0})
     rec.begin("tilt")
-    plant.set_tilt(theta)
+    # tilt smoothly (minimum-jerk over 1 s): a sudden ankle step tips a light robot
+    # (weak gravity) over its feet
+    n_tilt = 50
+    for i in range(1, n_tilt + 1):
+        s = i / n_tilt
+        plant.set_tilt(theta * (10 * s**3 - 15 * s**4 + 6 * s**5))
+        rec.hold(pre_load * bias, 1.0 / n_tilt)
     rec.hold(pre_load * bias, max(0.6, 5.0 * tau_e))
     rec.begin("launch")
     for uk in plan.u[:-1]:
