@@ -20,17 +20,15 @@ from collections.abc import Collection, Sequence
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 #: ``(name, module, one-line help)`` of every subcommand.
-SUBCOMMANDS: list[tuple[str, str, str]] = []
-SUBCOMMANDS.append(("jump", "evrctl.tasks.jump",
-                    "Jump a gap of unknown width (MuJoCo jumper)"))
-SUBCOMMANDS.append(("touch", "evrctl.tasks.touch",
-                    "touch a target: measure it and the body in embodied units"))
-SUBCOMMANDS.append(("clear", "evrctl.tasks.clear",
-                    "measure an opening, decide whether the body fits, pass or stop"))
-SUBCOMMANDS.append(("identify", "evrctl.identify_cli",
-                    "fit a recorded log (t, phi, u): embodied estimates with 1-sigma"))
-SUBCOMMANDS.append(("sweep", "evrctl.sweep",
-                    "run a parameter grid of a task on processes or a Dask cluster"))
+SUBCOMMANDS: list[tuple[str, str, str]] = [
+    ("jump", "evrctl.tasks.jump", "jump a gap of unknown width (the MuJoCo jumper)"),
+    ("touch", "evrctl.tasks.touch", "touch a target: measure it and the body in embodied units"),
+    ("clear", "evrctl.tasks.clear",
+     "measure an opening, decide whether the body fits, pass or stop"),
+    ("identify", "evrctl.identify_cli",
+     "fit a recorded log (t, phi, u): embodied estimates with 1-sigma"),
+    ("sweep", "evrctl.sweep", "run a parameter grid of a task on processes or a Dask cluster"),
+]
 
 
 def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentParser:
