@@ -45,8 +45,62 @@ def _table(rows: list[dict[str, object]], column: str, metric: str, caption: str
     return "\n".join(lines) + "\n"
 
 
+def _num(r: dict[str, object], k: str) -> float:
+    v = r.get(k)
+    return float(v) if isinstance(v, float) else float("nan")
+
+
+_SWEPT = ("distance", "tau", "resolution", "oscillation_time", "gravity", "gain")
+
+
+def _jump_tables() -> None:
+    """``jump_table.inc`` and ``jump_quantization.inc`` from the jump sweeps' CSVs."""
+    d = OUT / "jump_paper_projected"
+    if (d / "results.csv").exists():
+        rows = _rows(d)
+        shutil.copy(d / "results.csv", RESULTS / "jump_paper_projected.csv")
+        for fig in ("jump_estimates.png", "jump_trajectories.png"):
+            if (d / fig).exists():
+                shutil.copy(d / fig, RESULTS / fig)
+        lines = [".. list-table:: Jumping, one factor at a time (projected camera, seed 0)",
+                 "   :header-rows: 1", "", "   * - parameter",
+                 "     - distance est. / truth (embodied)", "     - error %",
+                 "     - gravity est. / truth", "     - error %",
+                 "     - landed on the platform", "     - aim error %"]
+        for r in rows:
+            swept = [k for k in _SWEPT if isinstance(r.get(k), float)]
+            name = ", ".join(f"``{k} = {_num(r, k):g}``" for k in swept) or "defaults"
+            landed = "yes" if str(r.get("landed")).lower() == "true" else f"no ({r.get('status')})"
+            lines += [f"   * - {name}",
+                      f"     - {_num(r, 'distance_est'):.3f} / {_num(r, 'distance_true'):.3f}",
+                      f"     - {abs(_num(r, 'distance_error_pct')):.2f}",
+                      f"     - {_num(r, 'gravity_est'):.4f} / {_num(r, 'gravity_true'):.3f}",
+                      f"     - {abs(_num(r, 'gravity_error_pct')):.4f}",
+                      f"     - {landed}", f"     - {_num(r, 'aim_error_pct'):+.2f}"]
+        (RESULTS / "jump_table.inc").write_text("\n".join(lines) + "\n")
+    d = OUT / "jump_quantization_projected"
+    if (d / "results.csv").exists():
+        rows = _rows(d)
+        shutil.copy(d / "results.csv", RESULTS / "jump_quantization_projected.csv")
+        if (d / "jump_estimates.png").exists():
+            shutil.copy(d / "jump_estimates.png", RESULTS / "jump_quantization_estimates.png")
+        lines = [".. list-table:: Pixel-quantisation offsets (projected camera, resolution 200)",
+                 "   :header-rows: 1", "", "   * - offset (px)", "     - status",
+                 "     - distance est. (truth 15)", "     - gravity est. (truth 49.05)",
+                 "     - landed on the platform", "     - aim error %"]
+        for r in sorted(rows, key=lambda r: _num(r, "quantization_offset")):
+            landed = "yes" if str(r.get("landed")).lower() == "true" else "no"
+            lines += [f"   * - {_num(r, 'quantization_offset'):+.2f}",
+                      f"     - {r.get('status')}",
+                      f"     - {_num(r, 'distance_est'):.3f}",
+                      f"     - {_num(r, 'gravity_est'):.4f}",
+                      f"     - {landed}", f"     - {_num(r, 'aim_error_pct'):+.2f}"]
+        (RESULTS / "jump_quantization.inc").write_text("\n".join(lines) + "\n")
+
+
 def main() -> int:
     RESULTS.mkdir(exist_ok=True)
+    _jump_tables()
     parts = []
     specs = [
         ("touch_table1", "distance", ["target_width_error_pct", "body_width_error_pct"],

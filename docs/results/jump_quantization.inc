@@ -23,8 +23,8 @@
      - identification failed
      - nan
      - nan
-     - no
-     - -
+     - yes
+     - -100.00
    * - -0.38
      - landed
      - 15.012
@@ -41,26 +41,26 @@
      - identification failed
      - nan
      - nan
-     - no
-     - -
+     - yes
+     - -100.00
    * - -0.26
      - not exciting
      - nan
      - nan
-     - no
-     - -
+     - yes
+     - -100.00
    * - -0.22
      - identification failed
      - nan
      - nan
-     - no
-     - -
+     - yes
+     - -100.00
    * - -0.18
      - identification failed
      - nan
      - nan
-     - no
-     - -
+     - yes
+     - -100.00
    * - -0.14
      - landed
      - 14.940
@@ -155,8 +155,8 @@
      - identification failed
      - nan
      - nan
-     - no
-     - -
+     - yes
+     - -100.00
    * - +0.50
      - landed
      - 15.125
