@@ -434,6 +434,31 @@ def wait_still(rec: Recorder, u: float, *, tol: float, still: float, max_time: f
             return ref_v
 
 
+def seat(rec: Recorder, u: float, *, phi_b: float, tol: float, still: float,
+         max_time: float) -> bool:
+    """Hold ``u`` (below hover) until ``phi`` reads the seated value ``phi_b`` for ``still`` s.
+
+    :func:`wait_still` alone can be fooled by a quantised reading: a body sinking slowly
+    under a pre-load close to hover stays on one pixel row for a while. Here the body
+    must be back at the seated reading (within ``tol``, multiples of ``d``). Returns
+    whether it was seen seated within ``max_time``.
+    """
+    t_start = rec.t
+    t_in: float | None = None
+    while rec.t - t_start < max_time:
+        obs = rec.to_frame(u)
+        if obs.frame_time is None or obs.phi is None or not math.isfinite(rec.f_phi[-1]):
+            continue
+        if abs(rec.f_phi[-1] - phi_b) <= tol:
+            if t_in is None:
+                t_in = rec.t
+            elif rec.t - t_in >= still:
+                return True
+        else:
+            t_in = None
+    return False
+
+
 def fit_flight(t: FloatArray, phi: FloatArray, t_off: float) -> tuple[float, float, float, float]:
     """Parabola ``phi = a0 + a1 s + a2 s^2`` with ``s = t - t_off``; returns (a0, a1, c, rms)."""
     s = t - t_off

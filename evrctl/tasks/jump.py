@@ -139,6 +139,7 @@ from evrctl.tasks._jump_phases import (
     min_jerk,
     needed_speed,
     oscillation_limit,
+    seat,
     track,
     wait_still,
 )
@@ -923,8 +924,8 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
     if test_hop:
         for _ in range(3):
             rec.begin("test hop")
-            h = _hop(rec, plan_for(v_plan, bias_v), bias_v, v_plan, c_id, z_land, theta,
-                     phi_b, stroke)
+            h, z_land = _hop(rec, plan_for(v_plan, bias_v), bias_v, v_plan, c_id, z_land,
+                             theta, phi_b, stroke, max(0.6, 5.0 * tau_e))
             hops.append(h)
             v_plan = v_plan * h.correction
             # hop again when far off, or when the corrected launch needs a shorter push
@@ -960,9 +961,29 @@ def _run(rec: Recorder, st: dict[str, Any], *, theta: float, T_osc: float, f_osc
 
 
 def _hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, c_id: float,
-         z_land: float, theta: float, phi_b: float, stroke: float) -> HopMeasurement:
-    """Vertical test hop: push, legs off, fit the flight parabola, wait, legs on."""
+         z_land: float, theta: float, phi_b: float, stroke: float,
+         settle: float) -> tuple[HopMeasurement, float]:
+    """Vertical test hop: settle the pre-load, push, legs off, fit the flight parabola.
+
+    The body is first brought back onto its seat (a command of ``0.8 g_b`` until vision
+    reads the seated ``phi`` for ``max(0.4, 1.8 sqrt(S / (g/d)))`` s, so that a bounce
+    off the seat has died out), then the pre-load
+    is held for ``settle`` seconds (as before the jump, after the tilt): the push then
+    starts from the same seated, steady actuator state as the jump's, so the hop
+    measures the launch the jump will get (a pre-load still building up in a slow
+    actuator, or a body still sinking above its seat, costs several per cent of launch
+    speed). The camera height at the first foot contact after the apex (the plant's
+    contact flag, stepped at the plant rate) is the landing height of the legs: the
+    returned ``z_land`` is that height times ``cos θ`` (the tilted landing posture),
+    or the given ``z_land`` when no contact is seen.
+    """
     plant = rec.plant
+    t_fall = math.sqrt(stroke / c_id)  # the stroke's free-fall time scale (s)
+    # back on the seat first (a pre-load near hover can leave the body sinking slowly
+    # above it, and a push from there is slower), then the steady pre-load
+    seat(rec, 0.8 * bias, phi_b=phi_b, tol=0.02 * stroke, still=max(0.4, 1.8 * t_fall),
+         max_time=2.0 + 4.0 * t_fall)
+    rec.hold(0.98 * bias, settle)
     for uk in plan.u[:-1]:
         rec.step(bias + float(uk))
     plant.set_legs_enabled(False)
@@ -985,13 +1006,31 @@ def _hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, c_id: float,
     a0, a1, c, rms = fit_flight(t, p - phi_b, t_T)
     if not (c > 0 and a1 > 0):
         raise Abort("error", f"test hop not understood (g/d={c:.4g}, v={a1:.4g})")
+    # first foot contact (the plant's contact flag, stepped finely near the predicted
+    # landing): the camera height then, from the parabola, is where the legs stand at
+    # landing -- at low speed or weak gravity they do not reach the end of the stroke
+    t_end = t_land + 0.2
+    touched = False
+    while rec.t < t_end:
+        if rec.step(0.0).contact:
+            touched = True
+            break
+    if touched:
+        s_c = rec.t - 0.5 * rec.dt - t_T
+        z_c = a0 + a1 * s_c - 0.5 * c * s_c * s_c
+        if 0.5 * stroke <= z_c <= 1.5 * stroke:
+            z_land = z_c * math.cos(theta)
     v_need, _ = needed_speed(c, a0, z_land, theta)
     # land, come to rest, legs back on, pre-load
     wait_still(rec, 0.0, tol=2e-3 * stroke + 1e-9, still=0.3, max_time=4.0)
     plant.set_legs_enabled(True)
+    # seated again before the pre-load (a bounce off the seat would float under it)
+    seat(rec, 0.8 * bias, phi_b=phi_b, tol=0.02 * stroke, still=max(0.4, 1.8 * t_fall),
+         max_time=2.0 + 4.0 * t_fall)
     rec.hold(0.98 * bias, 0.3)
     return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
-                          gravity=c, rms=rms, n_frames=int(t.size), speed_needed=v_need)
+                          gravity=c, rms=rms, n_frames=int(t.size),
+                          speed_needed=v_need), z_land
 
 
 # ---------------------------------------------------------------------- evaluation
