@@ -220,12 +220,7 @@ def test_lunar_gravity_lands_on_the_line() -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kw", [dict(distance=1.0), dict(distance=4.0), dict(gravity=1.62),
-                                dict(gravity=3.71),
-                                pytest.param(dict(tau=0.2), marks=pytest.mark.xfail(
-                                    reason="known gap: projected, seed 0 lands +6.6 % long "
-                                           "after two test hops (image: +0.1 %)",
-                                    strict=False)),
-                                dict(resolution=100),
+                                dict(gravity=3.71), dict(tau=0.2), dict(resolution=100),
                                 dict(gain=0.5)])
 def test_sweep_cells(kw: dict[str, float]) -> None:
     with MujocoJumper(render="projected", seed=0, **kw) as plant:  # type: ignore[arg-type]
