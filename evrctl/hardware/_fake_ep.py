@@ -38,7 +38,8 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import TracebackType
+
+from evrctl.hardware.base import ClosingContext
 
 __all__ = ["FakeEP", "Received"]
 
@@ -70,7 +71,7 @@ class Received:
     reply: str | None
 
 
-class FakeEP:
+class FakeEP(ClosingContext):
     """Fake RoboMaster EP SDK server on 127.0.0.1 (thread per connection).
 
     Parameters
@@ -212,16 +213,6 @@ class FakeEP:
         for th in self._threads:
             th.join(timeout=1.0)
 
-    def __enter__(self) -> FakeEP:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     # ------------------------------------------------------------------ server
 

@@ -26,12 +26,49 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["JumpingPlant", "Observation", "Plant"]
+__all__ = ["ClosingContext", "JumpingPlant", "Observation", "Plant"]
+
+
+_C = TypeVar("_C", bound="ClosingContext")
+
+
+class ClosingContext:
+    """Mixin: ``with obj:`` returns ``obj`` and calls ``obj.close()`` on the way out.
+
+    Every plant, camera and test server is a context manager whose exit is its safe
+    stop; subclasses implement :meth:`close`.
+
+    Examples
+    --------
+    >>> class Device(ClosingContext):
+    ...     closed = False
+    ...     def close(self) -> None:
+    ...         self.closed = True
+    >>> with Device() as dev:
+    ...     pass
+    >>> dev.closed
+    True
+    """
+
+    def close(self) -> None:
+        """Release the resource (subclasses override)."""
+        raise NotImplementedError
+
+    def __enter__(self: _C) -> _C:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
 
 
 def _empty() -> Mapping[str, Any]:

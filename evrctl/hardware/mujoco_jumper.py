@@ -106,14 +106,13 @@ import math
 import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from types import TracebackType
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from evrctl.exceptions import ArgumentError, ArgumentTypeError, PlantError, ShapeError
-from evrctl.hardware.base import Observation
+from evrctl.hardware.base import ClosingContext, Observation
 from evrctl.hardware.vision import measure_line
 
 __all__ = ["Flight", "MujocoJumper"]
@@ -440,7 +439,7 @@ def _truth_dict(static: Mapping[str, Any], s: NDArray[np.float64], t: float,
 
 
 # -------------------------------------------------------------------------- plant
-class MujocoJumper:
+class MujocoJumper(ClosingContext):
     """Two-legged jumper on a platform facing a gap, simulated in MuJoCo (1 kHz).
 
     Implements :class:`~evrctl.hardware.base.JumpingPlant`; see the module docstring
@@ -1097,12 +1096,6 @@ class MujocoJumper:
             self._renderer.close()
             self._renderer = None
 
-    def __enter__(self) -> MujocoJumper:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()
 
     def __repr__(self) -> str:
         return (f"MujocoJumper(render={self.render!r}, resolution={self.resolution}, "

@@ -28,13 +28,13 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from evrctl.exceptions import ArgumentError, ArgumentTypeError, PlantError
+from evrctl.hardware.base import ClosingContext
 
 __all__ = ["OpenCVCamera"]
 
@@ -64,7 +64,7 @@ def _normalise_source(source: int | str | os.PathLike[str]) -> tuple[int | str, 
     return source, "file"
 
 
-class OpenCVCamera:
+class OpenCVCamera(ClosingContext):
     """A ``cv2.VideoCapture`` source with a clear failure mode.
 
     Parameters
@@ -208,13 +208,3 @@ class OpenCVCamera:
             self._cap.release()
             self._cap = None
 
-    def __enter__(self) -> OpenCVCamera:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

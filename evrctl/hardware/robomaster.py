@@ -50,14 +50,13 @@ import weakref
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
-from types import TracebackType
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from evrctl.exceptions import ArgumentError, ArgumentTypeError, PlantError, ShapeError
-from evrctl.hardware.base import Observation
+from evrctl.hardware.base import ClosingContext, Observation
 
 __all__ = [
     "EP_MAX_SPEED",
@@ -535,7 +534,7 @@ def _close_at_exit(ref: weakref.ReferenceType[RoboMasterEP]) -> None:
         plant.close()
 
 
-class RoboMasterEP:
+class RoboMasterEP(ClosingContext):
     """DJI RoboMaster EP as a :class:`~evrctl.hardware.base.Plant` with acceleration input.
 
     On construction the adapter connects to ``host:port``, enters SDK mode
@@ -796,16 +795,6 @@ class RoboMasterEP:
         if self._grabber is not None:
             self._grabber.close(self._close_camera)
 
-    def __enter__(self) -> RoboMasterEP:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     # ------------------------------------------------------------------ internals
 

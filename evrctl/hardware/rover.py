@@ -83,14 +83,13 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from types import TracebackType
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from evrctl.exceptions import ArgumentError, PlantError
-from evrctl.hardware.base import Observation
+from evrctl.hardware.base import ClosingContext, Observation
 from evrctl.hardware.camera import DEFAULT_BACKGROUND, EDGE_HALFWIDTH, PinholeCamera, Rectangle
 
 __all__ = ["TARGET_BGR", "TARGET_HSV", "Rover", "body_extent"]
@@ -159,7 +158,7 @@ def body_extent(
     return h - (px * c + py * s) - pan_radius
 
 
-class Rover:
+class Rover(ClosingContext):
     """Simulated omnidirectional rover (a :class:`~evrctl.hardware.base.Plant`).
 
     Parameters
@@ -456,16 +455,6 @@ class Rover:
         self._w = [0.0, 0.0]
         self._v = [0.0, 0.0]
 
-    def __enter__(self) -> Rover:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     # ------------------------------------------------------------------ dynamics
     def _advance(
