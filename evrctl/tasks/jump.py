@@ -537,7 +537,8 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     planner = LaunchPlanner(est, 0.9 * stroke.stroke * d_e, o.T_push, rec.dt, o.umax)
     err = getattr(rec.plant, "measurement_error", None)
     cal = calibrate(rec, planner, stroke, theta=o.theta, settle=settle, axis_height=0.0,
-                    enabled=o.test_hop, quantization=err if err is not None else ident.quantum)
+                    enabled=o.test_hop, quantization=err if err is not None else ident.quantum,
+                    combine=not ident.findings)
     st.hops = cal.hops
     st.estimate = est = cal.estimate
     st.findings.extend(cal.findings)

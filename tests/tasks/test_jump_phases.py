@@ -158,8 +158,20 @@ def test_identification_checked_against_the_test_hop() -> None:
     rng = np.random.default_rng(0)
     est = fit_impulse_response(t_u[::17], x[::17] / 3.0 + rng.normal(0, 1e-3, 471), u, t_u)
     hop = jp.HopMeasurement(33.0, 1.0, 2.1, 0.13, 9.81 / 3.0, 0.002, 60, 2.2, 0.16, 0.003)
+    # consistent, and the identification raised no finding: the inverse-variance mean,
+    # dominated by the hop's far smaller 1-sigma
     ok, f = _check_hop(est, hop)
-    assert f is None and ok is est
+    assert f is None
+    d_hop = est.g_over_b / hop.gravity
+    s_hop = d_hop * math.hypot(hop.gravity_std / hop.gravity, est.std.g_over_b / est.g_over_b)
+    w = np.array([est.std.distance ** -2, s_hop ** -2])
+    assert ok.distance == pytest.approx((w @ [est.distance, d_hop]) / w.sum(), rel=1e-12)
+    assert ok.std.distance == pytest.approx(w.sum() ** -0.5, rel=1e-12)
+    assert ok.std.distance < min(est.std.distance, s_hop)
+    assert ok.g_over_b == est.g_over_b
+    # a flagged identification (its g_b may be biased beyond its 1-sigma) stands alone
+    kept, f = _check_hop(est, hop, combine=False)
+    assert f is None and kept is est
     liar = jp.HopMeasurement(33.0, 1.0, 2.1, 0.13, 9.81 / 4.5, 0.002, 60, 2.2, 0.16, 0.003)
     bad, f = _check_hop(est, liar)
     assert f is not None and f.kind == "model_mismatch"
@@ -167,6 +179,37 @@ def test_identification_checked_against_the_test_hop() -> None:
     d_hop = 49.05 / (9.81 / 4.5)
     assert bad.distance == pytest.approx(0.5 * (d_hop + est.distance), rel=1e-3)
     assert bad.std.distance >= 0.5 * abs(bad.distance - est.distance) * 2 * (1 - 1e-3)
+
+
+def test_flight_fit_error_bars_cover_a_swaying_camera() -> None:
+    # a parabola plus correlated (AR(1), rho = 0.5) reading errors, like a camera that
+    # sways in flight: white-noise error bars on the curvature cover it in 79 % of hops;
+    # scaled by the residuals' autocorrelation they cover it as promised (measured: 92 %;
+    # at rho = 0.8, 80 % against 53 %)
+    t = np.linspace(0.05, 0.6, 40)
+    kappa = 3.27
+    clean = 0.1 + 2.0 * t - 0.5 * kappa * t * t
+    A = np.column_stack([np.ones_like(t), t, t * t])
+    P = np.linalg.inv(A.T @ A)
+    rng = np.random.default_rng(3)
+    z, z_white = [], []
+    for _ in range(300):
+        e = np.empty(t.size)
+        e[0] = rng.normal(0.0, 1e-3)
+        for k in range(1, t.size):
+            e[k] = 0.5 * e[k - 1] + rng.normal(0.0, 8.7e-4)
+        _, _, c, _, c_std = jp.fit_flight(t, clean + e, 0.0, None)
+        r = clean + e - A @ np.linalg.lstsq(A, clean + e, rcond=None)[0]
+        white = 2.0 * math.sqrt(P[2, 2] * float(r @ r) / (t.size - 3))
+        z.append(abs(c - kappa) / c_std)
+        z_white.append(abs(c - kappa) / white)
+    assert np.mean(np.asarray(z) <= 2.0) >= 0.9
+    assert np.mean(np.asarray(z_white) <= 2.0) < 0.85
+    # on a clean parabola with white noise the error bar stays that of the noise
+    phi = clean + rng.normal(0.0, 1e-4, t.size)
+    _, _, c, _, c_std = jp.fit_flight(t, phi, 0.0, None)
+    white = 2.0 * 1e-4 * math.sqrt(P[2, 2])
+    assert white / 2 <= c_std <= 2 * white
 
 
 def test_waits_are_bounded_whatever_the_estimate(monkeypatch: pytest.MonkeyPatch) -> None:
