@@ -183,6 +183,13 @@ def _poly_columns(dt: FloatArray, offset: bool, velocity: bool, gravity: bool) -
     return cols, names
 
 
+def _check_columns(norms: FloatArray) -> None:
+    """:class:`EstimationError` unless every regressor column has a finite norm."""
+    if not np.all(np.isfinite(norms)):
+        raise EstimationError("the impulse-response regressors are not finite (time scale "
+                              "or lag beyond the floating-point range)")
+
+
 def _lstsq_scaled(A: FloatArray, Y: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Least squares with column equilibration; returns (theta (p, n_out), rss (n_out,)).
 
@@ -190,9 +197,7 @@ def _lstsq_scaled(A: FloatArray, Y: FloatArray) -> tuple[FloatArray, FloatArray]
     longer than the record underflows ``exp(-t/tau)`` ratios) or the solve fails.
     """
     norms = np.sqrt(np.einsum("ij,ij->j", A, A))
-    if not np.all(np.isfinite(norms)):  # O(columns); Y (the frames) was validated finite
-        raise EstimationError("the impulse-response regressors are not finite (time scale "
-                              "or lag beyond the floating-point range)")
+    _check_columns(norms)  # O(columns); Y (the frames) was validated finite
     norms[norms == 0] = 1.0
     As = A / norms
     try:
@@ -297,8 +302,7 @@ def _search_tau(
         C = np.stack(_lag_varying(cache, float(np.exp(log_tau)), initial_state), axis=1)[loss]
         if Qp is not None:
             C = C - Qp @ (Qp.T @ C)
-        _, rss = _lstsq_scaled(C, Yp)
-        return float(rss.sum())
+        return _projected_rss(C, Yp)
 
     lo, hi = np.log(tau_bounds[0]), np.log(tau_bounds[1])
     grid = np.linspace(lo, hi, n_grid)
@@ -311,6 +315,35 @@ def _search_tau(
     tau = float(np.exp(log_tau))
     at_bound = log_tau - lo < 1e-3 or hi - log_tau < 1e-3
     return tau, "tau_at_bound" if at_bound else "optimal", n_eval
+
+
+def _projected_rss(C: FloatArray, Y: FloatArray) -> float:
+    """Residual sum of squares of ``Y`` after projecting out the few columns of ``C``.
+
+    Modified Gram-Schmidt with one reorthogonalisation per column (as accurate as a
+    Householder QR for the one or two lag columns of the ``tau`` search, and ~10x
+    cheaper than a general least squares at this size); a column that the earlier
+    ones already span (relative norm below 1e-13) is skipped, as a rank-revealing
+    solve would. Non-finite columns raise :class:`EstimationError`.
+    """
+    norms = np.sqrt(np.einsum("ij,ij->j", C, C))
+    _check_columns(norms)
+    R = np.array(Y, dtype=np.float64, copy=True)
+    basis: list[FloatArray] = []
+    for j in range(C.shape[1]):
+        if not norms[j] > 0:
+            continue
+        v = C[:, j] / norms[j]
+        for _ in range(2):  # twice is enough (Kahan-Parlett)
+            for q in basis:
+                v = v - q * float(q @ v)
+        nv = float(np.sqrt(v @ v))
+        if nv <= 1e-13:
+            continue
+        q = v / nv
+        basis.append(q)
+        R -= np.outer(q, q @ R)
+    return float(np.einsum("ij,ij->", R, R))
 
 
 def _residual_sigma(Y: FloatArray, rss: FloatArray, n: int, p: int) -> FloatArray:

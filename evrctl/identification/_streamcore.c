@@ -1078,9 +1078,48 @@ static PyTypeObject CoreType = {
     .tp_new = PyType_GenericNew,
 };
 
+/* first_order_scan(r, n, a): z_k = a z_{k-1} + r_k along each row of length n, in place
+ * on a writable C-contiguous float64 buffer (the recursion of the exact discretisation
+ * of a first-order lag; O(M), against the O(M log M) doubling scan in Python). */
+static PyObject *mod_first_order_scan(PyObject *self, PyObject *const *args,
+                                      Py_ssize_t nargs) {
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "first_order_scan(r, n, a) takes 3 arguments");
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[1]);
+    if (n == -1 && PyErr_Occurred()) return NULL;
+    double a = PyFloat_AsDouble(args[2]);
+    if (a == -1.0 && PyErr_Occurred()) return NULL;
+    Py_buffer view;
+    if (PyObject_GetBuffer(args[0], &view,
+                           PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return NULL;
+    if (view.itemsize != (Py_ssize_t)sizeof(double) || !view.format ||
+        strcmp(view.format, "d") != 0 || n <= 0 ||
+        (view.len / (Py_ssize_t)sizeof(double)) % n != 0) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "first_order_scan: a float64 buffer of rows of n");
+        return NULL;
+    }
+    double *z = (double *)view.buf;
+    Py_ssize_t rows = view.len / (Py_ssize_t)sizeof(double) / n;
+    for (Py_ssize_t i = 0; i < rows; i++) {
+        double *row = z + i * n;
+        for (Py_ssize_t k = 1; k < n; k++) row[k] += a * row[k - 1];
+    }
+    PyBuffer_Release(&view);
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef module_methods[] = {
+    {"first_order_scan", (PyCFunction)(void (*)(void))mod_first_order_scan, METH_FASTCALL,
+     "first_order_scan(r, n, a)\n--\n\nz_k = a z_{k-1} + r_k along rows of n, in place."},
+    {NULL, NULL, 0, NULL}};
+
 static struct PyModuleDef moduledef = {
     PyModuleDef_HEAD_INIT, "_streamcore",
-    "Compiled core of evrctl.identification.streaming (internal).", -1, NULL};
+    "Compiled core of evrctl.identification.streaming (internal).", -1, module_methods};
 
 static int add_type(PyObject *m, const char *name, PyTypeObject *type) {
     if (PyType_Ready(type) < 0) return -1;

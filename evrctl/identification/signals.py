@@ -43,6 +43,7 @@ array([[0.5, 2. ]])
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -541,6 +542,8 @@ def _expn(n: int, x: FloatArray) -> FloatArray:
         return np.exp(-x)
     if n == 1:
         return -np.expm1(-x)
+    if x.size == 1:  # one time constant on a uniform grid: scalar arithmetic, no masks
+        return np.full(x.shape, _expn_scalar(n, float(x.reshape(-1)[0])))
     small = x < 0.5
     out = np.empty_like(x)
     # direct formula where it is well conditioned
@@ -562,6 +565,29 @@ def _expn(n: int, x: FloatArray) -> FloatArray:
             acc = acc + term
         out[small] = acc
     return out
+
+
+_scan_c: Callable[[object, int, float], None] | None
+try:  # the compiled recursion of _first_order_scan (optional, same numbers to ~1e-15)
+    from evrctl.identification._streamcore import first_order_scan as _scan_c
+except ImportError:  # pragma: no cover - no C compiler at install time
+    _scan_c = None
+
+
+def _expn_scalar(n: int, x: float) -> float:
+    """:func:`_expn` of one value (``n >= 2``), by the same two formulas."""
+    if x >= 0.5:
+        acc, term = math.exp(-x), 1.0
+        for k in range(n):
+            acc = acc - term
+            term = term * (-x) / (k + 1)
+        return float((-1.0) ** n * acc)
+    term = x**n / float(math.factorial(n))
+    acc = term
+    for k in range(n + 1, n + 25):
+        term = -term * x / k
+        acc = acc + term
+    return acc
 
 
 def exponential_filter(
@@ -597,11 +623,17 @@ def exponential_filter(
 def _first_order_scan(r: FloatArray, a: float) -> FloatArray:
     """``z_k = a z_{k-1} + r_k`` along the last axis from rest, in place on ``r``.
 
-    A doubling prefix scan (``log2 M`` vectorised passes): after the pass with shift
-    ``s``, ``z_k`` holds ``sum_{j<2s} a^j r_{k-j}``; each pass adds ``a^s`` times the
-    block before it. Equal to ``scipy.signal.lfilter([1], [1, -a], r)`` to ~1e-15
-    without importing ``scipy.signal`` (~0.5 s).
+    With the compiled core (:mod:`evrctl.identification._streamcore`, built by ``pip
+    install`` where a C compiler exists) the recursion itself, O(M): about 4x faster
+    than the fallback, a doubling prefix scan (``log2 M`` vectorised passes: after the
+    pass with shift ``s``, ``z_k`` holds ``sum_{j<2s} a^j r_{k-j}``; each pass adds
+    ``a^s`` times the block before it). Both equal
+    ``scipy.signal.lfilter([1], [1, -a], r)`` to ~1e-15 without importing
+    ``scipy.signal`` (~0.5 s).
     """
+    if _scan_c is not None and r.dtype == np.float64 and r.flags.c_contiguous and r.size:
+        _scan_c(r, r.shape[-1], float(a))
+        return r
     shift, a_pow = 1, a
     while shift < r.shape[-1]:
         r[..., shift:] += a_pow * r[..., :-shift]
@@ -646,7 +678,9 @@ def _exp_filter_knots(
         e1 = _expn(1, x)
         e2 = _expn(2, x)
         for i in range(nt):
-            r = uu[:, :-1] * e1[i] + slope * (tau[i] * e2[i])
+            r = uu[:, :-1] * e1[i]
+            if hold != "zoh":  # the slopes of a zero-order hold are zero
+                r += slope * (tau[i] * e2[i])
             y[:, i, 1:] = _first_order_scan(r, float(a[i]))
         return y
     x = h[np.newaxis, :] / tau[:, np.newaxis]  # (nt, m-1)

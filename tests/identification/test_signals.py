@@ -9,6 +9,7 @@ from scipy.linalg import expm
 from evrctl.exceptions import (
     ArgumentError,
     ArgumentTypeError,
+    EstimationError,
     NonFiniteError,
     NonIncreasingTimeError,
     ShapeError,
@@ -256,3 +257,49 @@ def test_drop_nonfinite_counts_and_limits() -> None:
     assert e.value.index == 1
     with pytest.raises(ArgumentError):
         drop_nonfinite(np.arange(10.0), [np.nan] * 3 + [1.0] * 7, max_dropped=0.2)
+
+
+# ------------------------------------------------------------ fast paths of the filters
+def test_compiled_scan_equals_the_doubling_scan(monkeypatch: pytest.MonkeyPatch) -> None:
+    from evrctl.identification import signals
+
+    rng = np.random.default_rng(5)
+    r = rng.normal(size=(2, 14_001))
+    for a in (0.0, 0.5, 0.999, 1.0 - 1e-9):
+        fast = signals._first_order_scan(r.copy(), a)
+        monkeypatch.setattr(signals, "_scan_c", None)
+        slow = signals._first_order_scan(r.copy(), a)
+        monkeypatch.undo()
+        ref = r.copy()
+        for k in range(1, ref.shape[1]):
+            ref[:, k] += a * ref[:, k - 1]
+        scale = np.abs(ref).max()
+        assert np.abs(fast - ref).max() <= 1e-12 * scale
+        assert np.abs(slow - ref).max() <= 1e-12 * scale
+
+
+def test_scalar_expn_matches_the_vector_formula() -> None:
+    from evrctl.identification.signals import _expn, _expn_scalar
+
+    x = np.r_[0.0, 1e-12, 1e-6, 1e-3, 0.1, 0.4999, 0.5, 0.5001, 2.0, 30.0, 700.0]
+    for n in (2, 3, 4):
+        vec = _expn(n, np.r_[x, 1.0])[:-1]  # the masked vector path
+        one = np.array([_expn_scalar(n, float(v)) for v in x])
+        assert np.allclose(one, vec, rtol=1e-14, atol=0.0)
+        assert np.all(_expn(n, x[3:4]) == one[3])  # a one-element array takes it
+
+
+def test_projected_rss_equals_least_squares() -> None:
+    from evrctl.identification._impulse_solvers import _projected_rss
+
+    rng = np.random.default_rng(2)
+    C = rng.normal(size=(500, 2)) * [1e3, 1e-3]
+    Y = rng.normal(size=(500, 2))
+    r = Y - C @ np.linalg.lstsq(C, Y, rcond=None)[0]
+    assert _projected_rss(C, Y) == pytest.approx(float((r * r).sum()), rel=1e-12)
+    # a repeated column is skipped, as a rank-revealing solve would
+    D = np.column_stack([C[:, 0], 2.0 * C[:, 0]])
+    r = Y - D[:, :1] @ np.linalg.lstsq(D[:, :1], Y, rcond=None)[0]
+    assert _projected_rss(D, Y) == pytest.approx(float((r * r).sum()), rel=1e-12)
+    with pytest.raises(EstimationError):
+        _projected_rss(np.column_stack([C[:, 0], np.full(500, np.inf)]), Y)
