@@ -179,6 +179,19 @@ def test_identification_checked_against_the_test_hop() -> None:
     d_hop = 49.05 / (9.81 / 4.5)
     assert bad.distance == pytest.approx(0.5 * (d_hop + est.distance), rel=1e-3)
     assert bad.std.distance >= 0.5 * abs(bad.distance - est.distance) * 2 * (1 - 1e-3)
+    # g_b may be what is wrong (d_hop = g_b / kappa): its 1-sigma covers the same share
+    d_liar = est.g_over_b / liar.gravity
+    share = 0.5 * abs(est.distance - d_liar) / d_liar
+    assert bad.g_over_b == est.g_over_b
+    assert bad.std.g_over_b >= share * est.g_over_b
+    # rounds that disagree widen g_b's 1-sigma by their own g_b's spread as well
+    from evrctl.tasks.jump_phases.identify import _consistency
+
+    rounds = [jp.AdaptiveRound(0, 0, 8, 0.02, 1.0, 15.0, 0.1, 15.0, 0.1, 48.0),
+              jp.AdaptiveRound(1, 8, 12, 0.02, 1.0, 15.5, 0.1, 17.0, 0.1, 51.0)]
+    wide, found = _consistency(est, rounds)
+    assert [f.kind for f in found][:1] == ["model_mismatch"]
+    assert wide.std.g_over_b >= 1.5 and wide.std.distance >= 1.0
 
 
 def test_flight_fit_error_bars_cover_a_swaying_camera() -> None:

@@ -92,6 +92,8 @@ class AdaptiveRound(ResultDisplay):
         Embodied distance and its 1-sigma from all rounds so far.
     own_distance, own_std : float
         The same from this round's data alone (NaN when it could not be fitted).
+    own_g_over_b : float
+        The embodied gravity ``g/b`` from this round's data alone (NaN likewise).
 
     Examples
     --------
@@ -109,6 +111,7 @@ class AdaptiveRound(ResultDisplay):
     distance_std: float
     own_distance: float = math.nan
     own_std: float = math.nan
+    own_g_over_b: float = math.nan
 
     @property
     def relative_std(self) -> float:
@@ -122,7 +125,7 @@ class AdaptiveRound(ResultDisplay):
                 "amplitude": self.amplitude, "frequency": self.frequency,
                 "distance": self.distance, "distance_std": self.distance_std,
                 "relative_std": self.relative_std, "own_distance": f(self.own_distance),
-                "own_std": f(self.own_std)}
+                "own_std": f(self.own_std), "own_g_over_b": f(self.own_g_over_b)}
 
 
 @dataclass(frozen=True)
@@ -230,13 +233,18 @@ def identify_window(rec: Recorder, t0: float, model: str, *, stroke: StrokeMeasu
                                 quantization=err if err is not None else "auto")
 
 
-def widen(est: ImpulseEstimate, distance: float, std: float) -> ImpulseEstimate:
-    """A copy of ``est`` with another distance and 1-sigma (gravity keeps its ratio).
+def widen(est: ImpulseEstimate, distance: float, std: float,
+          g_std: float | None = None) -> ImpulseEstimate:
+    """A copy of ``est`` with another distance and 1-sigma (gravity keeps its value).
 
     The embodied gravity ``g_b`` is the hover command in the embodied unit, which does not
-    depend on the DC gain to first order, so it is kept; its 1-sigma is not widened.
+    depend on the DC gain to first order, so its value is kept; its 1-sigma becomes
+    ``g_std`` when given (a disagreement that ``g_b`` may explain as well).
     """
-    return replace(est, distance=float(distance), std=replace(est.std, distance=float(std)))
+    sd = replace(est.std, distance=float(std))
+    if g_std is not None:
+        sd = replace(sd, g_over_b=float(max(g_std, est.std.g_over_b)))
+    return replace(est, distance=float(distance), std=sd)
 
 
 def _quantum(phi: FloatArray, plant: object) -> float | None:
@@ -392,23 +400,23 @@ class _Rounds:
         self.t_fit = self.t_r = rec.t
         track(rec, self.ctl, osc, max(0.6 * self.duration, 5.0), phi_b=self.stroke.phi_bottom)
 
-    def _own_fit(self, est: ImpulseEstimate) -> tuple[float, float]:
-        """The distance and 1-sigma from this round's data alone (NaN when unfittable)."""
+    def _own_fit(self, est: ImpulseEstimate) -> tuple[float, float, float]:
+        """Distance, its 1-sigma and ``g/b`` from this round's data alone (NaN: unfittable)."""
         if self.t_r == self.t_fit:
-            return float(est.distance), float(est.std.distance)
+            return float(est.distance), float(est.std.distance), float(est.g_over_b)
         try:
             own = identify_window(self.rec, self.t_r, self.model, stroke=self.stroke)
         except EvrError:
-            return math.nan, math.nan
-        return float(own.distance), float(own.std.distance)
+            return math.nan, math.nan, math.nan
+        return float(own.distance), float(own.std.distance), float(own.g_over_b)
 
     def _record(self, k: int, est: ImpulseEstimate) -> None:
         """Record round ``k`` with the estimate so far; keep the most precise estimate."""
-        own_d, own_s = self._own_fit(est)
+        own_d, own_s, own_g = self._own_fit(est)
         osc = self.osc
         self.rounds.append(AdaptiveRound(k, self.t_r, self.rec.t, osc.amplitude,
                                          osc.omega / (2 * math.pi), float(est.distance),
-                                         float(est.std.distance), own_d, own_s))
+                                         float(est.std.distance), own_d, own_s, own_g))
         best = self.best
         if best is None or est.std.distance / est.distance <= \
                 best.std.distance / best.distance:
@@ -434,7 +442,11 @@ def _consistency(best: ImpulseEstimate, rounds: list[AdaptiveRound]) -> tuple[
     f, spread = _round_findings(rounds)
     if f is not None:
         findings.append(f)
-        best = widen(best, best.distance, math.hypot(best.std.distance, spread))
+        # the rounds' g/b disagree too when the model is contradicted: cover their spread
+        gs = [r.own_g_over_b for r in rounds if math.isfinite(r.own_g_over_b)]
+        g_spread = 0.5 * (max(gs) - min(gs)) if len(gs) >= 2 else 0.0
+        best = widen(best, best.distance, math.hypot(best.std.distance, spread),
+                     math.hypot(best.std.g_over_b, g_spread))
     val = getattr(best, "validation", None)
     if val is not None and not val.ok:
         findings.append(Finding("model_mismatch", val.message))

@@ -414,7 +414,8 @@ def _check_hop(est: ImpulseEstimate, hop: HopMeasurement, *, combine: bool = Tru
     dominated by the hop. Consistent otherwise: the identification stands (a ``g_b``
     from a contradicted or weakly excited fit can be biased beyond its 1-sigma, and
     ``d_hop`` inherits that bias). Inconsistent: their midpoint, the 1-sigma widened to
-    cover both, and a ``model_mismatch`` finding.
+    cover both (that of ``g_b`` too, which may be what is wrong), and a
+    ``model_mismatch`` finding.
     """
     d_id, s_id = float(est.distance), float(est.std.distance)
     g, s_g = float(est.g_over_b), float(est.std.g_over_b)
@@ -433,7 +434,9 @@ def _check_hop(est: ImpulseEstimate, hop: HopMeasurement, *, combine: bool = Tru
     # which one is wrong is not known (the hop's distance also leans on g_b): the
     # midpoint, with a 1-sigma covering both; the launch uses the hop's g/d itself
     std = math.sqrt(s_id ** 2 + s_hop ** 2 + (0.5 * (d_id - d_hop)) ** 2)
-    return widen(est, 0.5 * (d_id + d_hop), std), Finding(
+    # g_b may be what is wrong (d_hop = g_b / kappa): its 1-sigma covers the same share
+    g_std = math.hypot(s_g, 0.5 * g * abs(d_id - d_hop) / d_hop)
+    return widen(est, 0.5 * (d_id + d_hop), std, g_std), Finding(
         "model_mismatch", f"the identification (distance {d_id:.4g} +- {s_id:.2g}) disagrees "
         f"with the test hop's g/d (distance {d_hop:.4g} +- {s_hop:.2g}; {z:.1f} sigma): the "
         f"launch uses the hop's g/d; the distance is reported with a 1-sigma covering both")
