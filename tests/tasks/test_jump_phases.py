@@ -106,6 +106,28 @@ def test_tilt_shift_inverts_the_projection() -> None:
     assert sens > 1e3
 
 
+def test_static_tilt_shift_error_bars_where_the_line_lies_on_the_camera_path() -> None:
+    from evrctl.tasks.jump_phases.launch import _static_shift
+
+    th, ell, sd = math.radians(20.0), 0.17, 2e-3
+    s, c = math.sin(th), math.cos(th)
+
+    def tilted(phi_b: float) -> float:
+        tb = (phi_b - ell * (1 - c)) / (1 - ell * s)
+        return math.tan(math.atan(tb) - th)
+
+    # a regular geometry: l recovered, 1-sigma finite and covering a 1-sigma reading error
+    _, l, sig = _static_shift(0.05, np.array([tilted(0.05)]), th, sd)
+    assert l == pytest.approx(ell, abs=1e-9) and 0 < sig < 0.2
+    _, l_off, _ = _static_shift(0.05, np.array([tilted(0.05) + sd]), th, sd)
+    assert abs(l_off - ell) <= 2 * sig
+    # the line near the camera's path (tan(theta/2) below): unresolvable, infinite 1-sigma
+    # (the linearised one was finite, and 6x too small, on the foreign jumpers)
+    pb = math.tan(th / 2) - 0.002
+    _, _, sig = _static_shift(pb, np.array([tilted(pb)]), th, sd)
+    assert sig == math.inf
+
+
 def test_needed_speed_lands_the_camera_on_the_line() -> None:
     th, kappa, e_T, e_land, ell = math.radians(20.0), 3.27, 0.15, 0.17, 0.18
     v, tf = jp.needed_speed(kappa, e_T, e_land, th, ell)

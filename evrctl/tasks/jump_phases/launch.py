@@ -555,19 +555,23 @@ class ExtensionBump(ResultDisplay):
 
 
 def record_bump(rec: Recorder, ctl: Tracker, stroke: StrokeMeasurement, hover: float,
-                kappa: float) -> ExtensionBump | None:
+                kappa: float, settle: float = 0.3) -> ExtensionBump | None:
     """Upright, seated: a gentle min-jerk rise by a fraction of the stroke and back.
 
     Tracked by vision (bounded: rise and return, each at most a tenth of ``g``); the
     commands are recorded to be replayed, scaled by ``cos(theta)``, once tilted: along a
     rigid axis the tilted extension is then ``cos(theta)`` times the upright one.
-    Returns None when too few frames were seen.
+    Returns None when too few frames were seen. The pre-load is held for ``settle``
+    seconds first (as before the tilted replay): the actuator's lag must start from the
+    same state, else the open-loop replay drifts (measured: a 0.3 s hold left the
+    actuator ~3 % of the weight short on a 0.1 s lag, and the tilted extension 12 %
+    longer than ``cos theta`` times the upright one).
     """
     A = BUMP_FRACTION * min(stroke.stroke, stroke.usable)
     if not (A > 0 and kappa > 0 and math.isfinite(A * kappa)):
         return None
     T = min(max(0.6, 7.6 * math.sqrt(A / kappa)), 4.0)
-    rec.hold(0.98 * hover, 0.3)
+    rec.hold(0.98 * hover, max(0.3, settle))
     _, p_b = rec.frames_between(rec.t - 0.25, rec.t)
     if p_b.size < 3:
         return None
@@ -663,7 +667,16 @@ def _static_shift(phi_b: float, p: FloatArray, theta: float,
     # both readings are static: each carries its whole reading error (not averaged)
     sig_T = math.hypot((1.0 + T * T) * TILT_ACCURACY,
                        math.sqrt(2.0) * reading_std * (1.0 + T * T) / (1.0 + phi_t ** 2))
-    return phi_t, l_vis, sens * sig_T
+    # l = (T - phi_b) / (T s - (1 - c)) is far from linear where the line lies near the
+    # camera's path (the denominator near zero): the 1-sigma from l at T -+ 2 sigma_T,
+    # infinite when the denominator can change sign within them (measured: the
+    # linearised 1-sigma was 6x too small there)
+    s_, c_ = math.sin(theta), math.cos(theta)
+    den = [(T + k * sig_T) * s_ - (1.0 - c_) for k in (-2.0, 0.0, 2.0)]
+    if min(den) <= 0.0 <= max(den) or not math.isfinite(l_vis):
+        return phi_t, l_vis, math.inf
+    ends = [(T + k * sig_T - phi_b) / dk for k, dk in ((-2.0, den[0]), (2.0, den[2]))]
+    return phi_t, l_vis, max(sens * sig_T, 0.5 * max(abs(e - l_vis) for e in ends))
 
 
 def _tilted_bump(rec: Recorder, bump: ExtensionBump, stroke: StrokeMeasurement, bias: float,
@@ -682,10 +695,7 @@ def _tilted_bump(rec: Recorder, bump: ExtensionBump, stroke: StrokeMeasurement, 
     off, p = replay_bump(rec, bump, scale, 0.98 * bias)
     rec.hold(0.98 * bias, 0.5)
     seat(rec, 0.8 * bias, phi_b=phi_t, tol=0.02 * S, still=0.4, max_time=4.0)
-    wait_still(rec, 0.8 * bias, tol=2.0 * reading_std + 1e-6, still=0.3, max_time=3.0)
-    t0 = rec.t
-    rec.hold(0.8 * bias, 0.3)
-    _, back = rec.frames_between(t0, rec.t)
+    back = _still_frames(rec, 0.8 * bias, reading_std)
     if not back.size or abs(float(np.median(back)) - phi_t) > 3.0 * reading_std + 0.01 * S:
         return 0.0, math.inf, "the body did not return to its tilted seat after the extension"
     h = np.interp(off, bump.offsets, bump.height)
@@ -710,6 +720,20 @@ def _combine(l_vis: float, s_vis: float, l_b: float, s_b: float) -> tuple[float,
     if abs(l_vis - l_b) > 3.0 * math.hypot(s_vis, s_b):  # inconsistent: cover both
         sm = math.hypot(sm, 0.5 * abs(l_vis - l_b))
     return lm, sm, "vision+extension"
+
+
+def _still_frames(rec: Recorder, u: float, reading_std: float) -> FloatArray:
+    """Hold ``u`` until the reading is still (bounded), then 0.3 s more: its frames."""
+    wait_still(rec, u, tol=2.0 * reading_std + 1e-6, still=0.3, max_time=3.0)
+    t0 = rec.t
+    rec.hold(u, 0.3)
+    return rec.frames_between(t0, rec.t)[1]
+
+
+def _still_reading(rec: Recorder, u: float, reading_std: float) -> float | None:
+    """The median still reading at ``u`` (None when no frame was seen)."""
+    p = _still_frames(rec, u, reading_std)
+    return float(np.median(p)) if p.size else None
 
 
 def tilt(rec: Recorder, stroke: StrokeMeasurement, bias: float, *, theta: float,
@@ -737,18 +761,21 @@ def tilt(rec: Recorder, stroke: StrokeMeasurement, bias: float, *, theta: float,
     bump = None
     if l_dec is None and ctl is not None and hover is not None and kappa is not None \
             and hover > 0:
-        bump = record_bump(rec, ctl, stroke, hover, kappa)
+        bump = record_bump(rec, ctl, stroke, hover, kappa, settle)
+    # the upright reference at the pre-load the tilted reading will have (0.8 of the
+    # weight): a soft seat sinks with its load, so the seated reading at zero command
+    # (phi_bottom) sits lower by the whole sink, which the static estimate of l turns
+    # into a bias of up to 10x its 1-sigma where the line lies near the camera's path
+    phi_up = _still_reading(rec, 0.8 * bias / math.cos(theta), reading_std)
     n = max(round(duration * 50), 1)
     for i in range(1, n + 1):
         rec.set_tilt(min_jerk(i / n, 0.0, 1.0, 0.0, theta)[0])
         rec.hold(0.8 * bias, duration / n)
     # a tall body rocks on its feet past the stop before it settles: wait for the
     # reading to be still (bounded), then read it
-    wait_still(rec, 0.8 * bias, tol=2.0 * reading_std + 1e-6, still=0.3, max_time=3.0)
-    t0 = rec.t
-    rec.hold(0.8 * bias, 0.3)
-    _, p = rec.frames_between(t0, rec.t)
-    phi_t, l_vis, s_vis = _static_shift(stroke.phi_bottom, p, theta, reading_std)
+    phi_ref = stroke.phi_bottom if phi_up is None else phi_up
+    p = _still_frames(rec, 0.8 * bias, reading_std)
+    phi_t, l_vis, s_vis = _static_shift(phi_ref, p, theta, reading_std)
     l_b, s_b, why = 0.0, math.inf, "" if bump is not None else "no extension measured"
     if bump is not None and hover is not None and math.isfinite(phi_t):
         l_b, s_b, why = _tilted_bump(rec, bump, stroke, bias, hover, theta=theta, phi_t=phi_t,
