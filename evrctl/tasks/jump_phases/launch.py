@@ -384,11 +384,16 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
     # camera height then, from the parabola, is the landing posture's height
     t_end = t_land + 0.3
     e_land = math.nan
+    first = True
     while rec.t < t_end:
         if rec.step(hold).contact:
-            s_c = rec.t - 0.5 * rec.dt - t_T
-            e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c
+            # in contact at the first step: it landed before the watch began (the
+            # landing time was predicted late), so its height is not known
+            if not first:
+                s_c = rec.t - 0.5 * rec.dt - t_T
+                e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c
             break
+        first = False
     e_use = e_land if 0.2 * S <= e_land <= 2.0 * S else S
     v_need, _ = needed_speed(c, a0, e_use, theta, axis_height)
     # land, come to rest, pre-load again (seated: a bounce would float under it)
@@ -501,8 +506,9 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
             return Calibration(v_plan, v_id, (), e_land, kappa, push, est, tuple(findings))
         last = done[-1]
         kappa, push = last.gravity, last.push_height
-        if 0.2 * S <= last.landing_height <= 2.0 * S:
-            e_land = last.landing_height
+        # the landing posture: the latest hop whose first contact was seen
+        e_land = next((h.landing_height for h in reversed(done)
+                       if 0.2 * S <= h.landing_height <= 2.0 * S), S)
         est, f = _check_hop(est, last, combine=combine)
         if f is not None:
             findings.append(f)
