@@ -71,6 +71,10 @@ FloatArray = NDArray[np.float64]
 HOLD_FRACTION = 0.1
 #: Assumed accuracy of the settled tilt (rad): ``set_tilt`` of the protocol.
 TILT_ACCURACY = math.radians(0.1)
+#: Relative accuracy of the tilted extension as ``cos(theta)`` times the upright one when
+#: the upright commands are replayed scaled (:func:`replay_bump`): measured 1.2 % on a
+#: foreign jumper (heavy feet, soft stops), where the bump's ``l`` then moved by 0.03.
+EXTENSION_SCALE_ACCURACY = 0.015
 #: Largest 1-sigma of the tilt's forward shift (fraction of the distance) for which the
 #: vision measurement is used; beyond it (the line along the camera's path) it is not.
 MAX_TILT_STD = 0.06
@@ -628,7 +632,8 @@ def bump_shift(phi_b: float, theta: float, ext: FloatArray, phi: FloatArray,
     the upright one that gives ``E``), the 1-sigma inflated for repeated (quantised)
     readings and a poor fit, plus the errors common to all frames: the tilt, and the
     seated reading ``phi_b``, which also is the base of the upright rises ``E / c`` (its
-    error then largely cancels).
+    error then largely cancels), and the scale of ``E``
+    (:data:`EXTENSION_SCALE_ACCURACY`).
 
     Examples
     --------
@@ -658,7 +663,9 @@ def bump_shift(phi_b: float, theta: float, ext: FloatArray, phi: FloatArray,
     # common to every frame: the seated reading (also the base of E) and the tilt
     k_pb = float(np.sum(w * a * (1.0 - c * (c + T * s)))) / saa
     k_th = float(np.sum(w * a * D * (1.0 + T * T))) / saa
-    common = math.hypot(k_pb * reading_std, k_th * TILT_ACCURACY)
+    k_sc = float(np.sum(w * a * ext * (c + T * s))) / saa  # d l / d (relative scale of E)
+    common = math.hypot(k_pb * reading_std, k_th * TILT_ACCURACY,
+                        k_sc * EXTENSION_SCALE_ACCURACY)
     return l, math.hypot(stat, common)
 
 
