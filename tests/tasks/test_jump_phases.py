@@ -247,6 +247,26 @@ def test_flight_fit_error_bars_cover_a_swaying_camera() -> None:
     assert white / 2 <= c_std <= 2 * white
 
 
+def test_a_short_hop_arc_shares_the_curvature_of_the_earlier_hops() -> None:
+    from evrctl.tasks.jump_phases.launch import _shared_curvature
+
+    # 8 frames of the rising part only (the line left the image near the top)
+    kappa, v0, h0 = 4.905, 2.8, 0.3
+    s = np.linspace(0.034, 0.15, 8)
+    rng = np.random.default_rng(1)
+    y = h0 + v0 * s - 0.5 * kappa * s * s + rng.normal(0.0, 2e-3, s.size)
+    a0, a1, c, _, c_std = jp.fit_flight(s, y, 0.0, None)
+    assert abs(c / kappa - 1) > 0.05 and c_std > 0.1 * kappa  # its own curvature is poor
+    prior = (4.91, 0.03)
+    _, b1, cm, cs = _shared_curvature(s, y, (a0, a1, c, c_std), prior)
+    assert cm == pytest.approx(4.91, abs=0.01) and cs == pytest.approx(0.03)
+    assert abs(b1 - v0) < abs(a1 - v0) and abs(b1 / v0 - 1) < 0.01
+    # no prior, or one that disagrees beyond 3 sigma: the hop stands alone
+    assert _shared_curvature(s, y, (a0, a1, c, c_std), None) == (a0, a1, c, c_std)
+    far = (c + 4.0 * math.hypot(c_std, 0.03), 0.03)
+    assert _shared_curvature(s, y, (a0, a1, c, c_std), far) == (a0, a1, c, c_std)
+
+
 def test_waits_are_bounded_whatever_the_estimate(monkeypatch: pytest.MonkeyPatch) -> None:
     # g/d = 1.4e-15 once made the test hop's seating wait ~5e7 s long: every wait is
     # capped at MAX_WAIT (60 s; 3 s here to keep the test short)

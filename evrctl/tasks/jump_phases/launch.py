@@ -340,13 +340,15 @@ class _HopUnseen(Abort):
 
 def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: float,
              stroke: StrokeMeasurement, *, settle: float, theta: float,
-             axis_height: float, quantization: object = None) -> HopMeasurement:
+             axis_height: float, quantization: object = None,
+             prior: tuple[float, float] | None = None) -> HopMeasurement:
     """One vertical test hop: seat, pre-load, push, fly (legs held), fit the parabola.
 
     Every wait is bounded from ``kappa`` (the identified ``g/d``) and the stroke, with
     absolute caps; too few frames in flight raise :class:`Abort` (``"lost"``).
     ``quantization`` (the readings' quantum, or the plant's declared ``(period, rms)``)
-    enters the 1-sigma of the measured ``g/d``.
+    enters the 1-sigma of the measured ``g/d``. ``prior``: the earlier hops' ``g/d`` and
+    its 1-sigma (see :func:`_shared_curvature`).
     """
     S = stroke.stroke
     phi_b = stroke.phi_bottom
@@ -384,6 +386,7 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
     a0, a1, c, rms, c_std = fit_flight(t, p - phi_b, t_T, quantization)
     if not (c > 0 and a1 > 0):
         raise Abort("error", f"test hop not understood (g/d={c:.4g}, v={a1:.4g})")
+    a0, a1, c, c_std = _shared_curvature(t - t_T, p - phi_b, (a0, a1, c, c_std), prior)
     # first foot contact (stepped at the plant rate near the predicted landing): the
     # camera height then, from the parabola, is the landing posture's height
     t_end = t_land + 0.3
@@ -405,6 +408,43 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
     return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
                           gravity=c, rms=rms, n_frames=int(t.size), speed_needed=v_need,
                           landing_height=e_land, gravity_std=c_std)
+
+
+def _shared_curvature(s: FloatArray, y: FloatArray, fit: tuple[float, float, float, float],
+                      prior: tuple[float, float] | None) -> tuple[float, float, float, float]:
+    """A hop's parabola with the curvature shared with the earlier hops, when consistent.
+
+    Every hop flies under the same ``g/d``. A hop whose line left the image near the
+    top of its arc has a few frames of the rising part only, and its own curvature is
+    poor (measured: 8 frames, ``g/d`` 23 % off with a 1-sigma of 32 %), which also
+    spoils the speed and the landing height read from it. When its ``g/d`` agrees with
+    the earlier hops' ``prior`` within 3 sigma, the inverse-variance mean is used (its
+    1-sigma the smaller of the two) and ``a0, a1`` are refitted with that curvature
+    fixed; otherwise the hop stands alone.
+    Returns ``(a0, a1, c, c_std)``.
+    """
+    c, c_std = fit[2], fit[3]
+    if prior is None:
+        return fit
+    k, k_std = prior
+    if not (k > 0 and 0 < k_std < math.inf and 0 < c_std < math.inf) or \
+            abs(c - k) > 3.0 * math.hypot(c_std, k_std):
+        return fit
+    w_c, w_k = c_std ** -2, k_std ** -2
+    # the 1-sigma claims no gain from averaging: the hops' errors are largely common
+    # (the same body, the same pixels; measured, independent errors gave 89 % coverage)
+    c_m, c_s = (w_c * c + w_k * k) / (w_c + w_k), min(c_std, k_std)
+    A = np.column_stack([np.ones_like(s), s])
+    coef = np.linalg.lstsq(A, y + 0.5 * c_m * s * s, rcond=None)[0]
+    return float(coef[0]), float(coef[1]), float(c_m), float(c_s)
+
+
+def _prior(done: list[HopMeasurement]) -> tuple[float, float] | None:
+    """The last hop's ``g/d`` and 1-sigma (already combined with the earlier ones)."""
+    if not done:
+        return None
+    h = done[-1]
+    return (h.gravity, h.gravity_std) if math.isfinite(h.gravity_std) else None
 
 
 def _check_hop(est: ImpulseEstimate, hop: HopMeasurement, *, combine: bool = True,
@@ -491,7 +531,7 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
             try:
                 h = test_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan, kappa, stroke,
                              settle=settle, theta=theta, axis_height=axis_height,
-                             quantization=quantization)
+                             quantization=quantization, prior=_prior(done))
             except _HopUnseen as lost:
                 # the hop flew the line out of the image: land, re-seat, and launch from
                 # what is known (the earlier hops, or the identification alone), saying so
