@@ -430,6 +430,23 @@ def test_a_test_hop_that_loses_the_line_falls_back_and_says_so() -> None:
     assert res.outcome is not None and res.outcome.success
 
 
+def test_a_flight_vision_never_sees_is_timed_by_the_contact_flag() -> None:
+    # foreign body 100057 at 1.23 m: the line leaves the image below the top of the
+    # stroke, so no frame sees any test hop. The launch from the identification alone
+    # landed 9.9 % short; a hop timed by the contact flag gives its take-off speed
+    body = foreign_body(100057)
+    with MujocoJumper(distance=1.2312514255016163, tau=0.1232673840628286, resolution=300,
+                      gravity=5.895628959656038, gain=1.0084432124505254, render="projected",
+                      quantization_offset=-0.14664922185344131, seed=1,
+                      **body) as plant:  # type: ignore[arg-type]
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=6.0, seed=1))
+    assert [h.source for h in res.hops] == ["contact"]
+    msgs = [f.message for f in res.findings if f.kind == "hop_unobserved"]
+    assert msgs and "contact flag" in msgs[0]
+    assert res.outcome is not None and res.outcome.success
+    assert abs(res.outcome.aim_error) <= 0.03  # type: ignore[arg-type]
+
+
 def test_the_extension_bump_sees_the_shift_where_the_static_reading_cannot() -> None:
     # line depth tan(theta/2) below the camera: the static reading does not move with l,
     # the readings along a known tilted extension do

@@ -108,6 +108,9 @@ class HopMeasurement(ResultDisplay):
         NaN when no contact was seen.
     gravity_std : float
         1-sigma of ``gravity`` (from the parabola's residuals).
+    source : {"vision", "contact"}
+        ``"contact"``: the line left the image in flight; the hop was timed by the
+        contact flag (:func:`timed_hop`), ``gravity`` is the identified ``g/d``.
 
     Examples
     --------
@@ -126,20 +129,21 @@ class HopMeasurement(ResultDisplay):
     speed_needed: float
     landing_height: float = math.nan
     gravity_std: float = math.nan
+    source: str = "vision"
 
     @property
     def correction(self) -> float:
         """Factor applied to the planned launch speed: ``speed_needed / speed``."""
         return self.speed_needed / self.speed
 
-    def to_dict(self) -> dict[str, float | int | None]:
+    def to_dict(self) -> dict[str, float | int | str | None]:
         """JSON-safe dictionary."""
         f = finite_or_none
         return {"v_plan": self.v_plan, "t_push_end": self.t_push_end, "speed": self.speed,
-                "push_height": self.push_height, "gravity": self.gravity, "rms": self.rms,
+                "push_height": self.push_height, "gravity": self.gravity, "rms": f(self.rms),
                 "n_frames": self.n_frames, "speed_needed": self.speed_needed,
                 "correction": self.correction, "landing_height": f(self.landing_height),
-                "gravity_std": f(self.gravity_std)}
+                "gravity_std": f(self.gravity_std), "source": self.source}
 
 
 @dataclass(frozen=True, repr=False)
@@ -491,6 +495,53 @@ def _check_hop(est: ImpulseEstimate, hop: HopMeasurement, *, combine: bool = Tru
         f"launch uses the hop's g/d; the distance is reported with a 1-sigma covering both")
 
 
+def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: float,
+              stroke: StrokeMeasurement, *, settle: float, theta: float,
+              axis_height: float) -> HopMeasurement:
+    """A vertical test hop timed by the contact flag, for a line that vision loses in flight.
+
+    Where the line leaves the image before the top of the stroke, no frame sees the
+    flight. The hop still lands where it took off (the legs held at their stop both
+    times), so its take-off speed is ``kappa t_f / 2`` with ``t_f`` the time between the
+    last and the first contact, stepped at the plant rate (``kappa`` the identified
+    ``g/d``); its parabola's speed and height at the push's end follow with the take-off
+    at the stroke's top. No ``g/d`` is measured (``gravity_std`` NaN) and the landing
+    posture is the take-off's. Bounded: at most ``4 v/kappa`` (0.5-10 s) of flight.
+    Raises :class:`_HopUnseen` when no clean flight was timed.
+    """
+    S = stroke.stroke
+    t_fall = math.sqrt(S / kappa)
+    hold = HOLD_FRACTION * bias
+    seat(rec, 0.8 * bias, phi_b=stroke.phi_bottom, tol=0.02 * S, still=max(0.4, 1.8 * t_fall),
+         max_time=2.0 + 4.0 * t_fall)
+    rec.hold(0.98 * bias, settle)
+    t_T = _push(rec, plan, bias, hold)
+    v_pred = v_plan / (bias / kappa)
+    t_max = rec.t + min(max(4.0 * v_pred / kappa, 0.5), 10.0)
+    t_off = t_on = math.nan
+    while rec.t < t_max:
+        contact = rec.step(hold).contact
+        if not contact and not math.isfinite(t_off):
+            t_off = rec.t - 0.5 * rec.dt
+        elif contact and math.isfinite(t_off):
+            if rec.t - t_off < 0.05:  # a flicker at take-off, not a flight
+                t_off = math.nan
+                continue
+            t_on = rec.t - 0.5 * rec.dt
+            break
+    _reseat(rec, stroke, bias, kappa)
+    if not (math.isfinite(t_off) and math.isfinite(t_on)):
+        raise _HopUnseen("no flight was timed by the contact flag")
+    v_to = 0.5 * kappa * (t_on - t_off)
+    s_to = t_off - t_T
+    a1 = v_to + kappa * s_to
+    a0 = S - a1 * s_to + 0.5 * kappa * s_to * s_to
+    v_need, _ = needed_speed(kappa, a0, S, theta, axis_height)
+    return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
+                          gravity=kappa, rms=math.nan, n_frames=0, speed_needed=v_need,
+                          source="contact")
+
+
 def _reseat(rec: Recorder, stroke: StrokeMeasurement, bias: float, kappa: float) -> None:
     """After a hop that was not followed to the end: land, come to rest, seat, pre-load."""
     S, t_fall = stroke.stroke, math.sqrt(stroke.stroke / kappa)
@@ -533,12 +584,23 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
                              settle=settle, theta=theta, axis_height=axis_height,
                              quantization=quantization, prior=_prior(done))
             except _HopUnseen as lost:
-                # the hop flew the line out of the image: land, re-seat, and launch from
-                # what is known (the earlier hops, or the identification alone), saying so
-                basis = "the earlier hops" if done else "the identification alone"
+                # the hop flew the line out of the image: land and re-seat; then launch
+                # from the earlier hops, or from a hop timed by the contact flag, or from
+                # the identification alone, saying so
+                _reseat(rec, stroke, g_e, kappa)
+                basis = "the earlier hops"
+                if not done:
+                    try:
+                        done.append(timed_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan,
+                                              kappa, stroke, settle=settle, theta=theta,
+                                              axis_height=axis_height))
+                        v_plan *= done[-1].correction
+                        basis = ("a hop timed by the contact flag (its take-off speed from "
+                                 "the flight time and the identified g/d)")
+                    except _HopUnseen:
+                        basis = "the identification alone"
                 findings.append(Finding("hop_unobserved", f"{lost}: the line left the image "
                                         f"during the test hop; the launch uses {basis}"))
-                _reseat(rec, stroke, g_e, kappa)
                 break
             done.append(h)
             v_plan *= h.correction
