@@ -274,7 +274,8 @@ class JumpResult(ResultDisplay):
         ``beyond_range``: the gap is far outside what the oscillation can measure;
         ``tilt_unobserved``: vision could not measure the tilt's camera displacement;
         ``hop_unobserved``: the line left the image during the test hop, so the launch
-        uses the earlier hops or the identification alone).
+        uses the earlier hops, a hop timed by the contact flag, or the identification
+        alone, as the finding says).
     tilt : TiltMeasurement or None
         The camera's displacement by the launch tilt.
     stroke_method : str or None
