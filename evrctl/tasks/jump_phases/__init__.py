@@ -70,6 +70,7 @@ from evrctl.tasks.jump_phases.launch import (
     test_hop,
     tilt,
     tilt_shift,
+    timed_hop,
 )
 from evrctl.tasks.jump_phases.lift import LiftEstimate, SeatReading, lift, ramp_fit, read_seat
 from evrctl.tasks.jump_phases.stroke import StrokeMeasurement, bandwidth, find_stroke, move_to
@@ -115,6 +116,7 @@ __all__ = [
     "test_hop",
     "tilt",
     "tilt_shift",
+    "timed_hop",
     "track",
     "wait_still",
 ]

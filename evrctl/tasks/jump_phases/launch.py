@@ -63,6 +63,7 @@ __all__ = [
     "test_hop",
     "tilt",
     "tilt_shift",
+    "timed_hop",
 ]
 
 FloatArray = NDArray[np.float64]
