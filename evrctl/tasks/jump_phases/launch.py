@@ -336,6 +336,17 @@ def _push(rec: Recorder, plan: JumpPlan, bias: float, hold: float) -> float:
     return t_T
 
 
+def _seated_push(rec: Recorder, plan: JumpPlan, bias: float, kappa: float,
+                 stroke: StrokeMeasurement, settle: float) -> float:
+    """Seat (bounded by the stroke's free-fall time scale), pre-load, push; ``t_T``."""
+    S = stroke.stroke
+    t_fall = math.sqrt(S / kappa)  # the stroke's free-fall time scale (s)
+    seat(rec, 0.8 * bias, phi_b=stroke.phi_bottom, tol=0.02 * S,
+         still=max(0.4, 1.8 * t_fall), max_time=2.0 + 4.0 * t_fall)
+    rec.hold(0.98 * bias, settle)
+    return _push(rec, plan, bias, HOLD_FRACTION * bias)
+
+
 class _HopUnseen(Abort):
     """Too few frames of a test hop's flight (the line left the image): status "lost"."""
 
@@ -357,12 +368,8 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
     """
     S = stroke.stroke
     phi_b = stroke.phi_bottom
-    t_fall = math.sqrt(S / kappa)  # the stroke's free-fall time scale (s)
     hold = HOLD_FRACTION * bias
-    seat(rec, 0.8 * bias, phi_b=phi_b, tol=0.02 * S, still=max(0.4, 1.8 * t_fall),
-         max_time=2.0 + 4.0 * t_fall)
-    rec.hold(0.98 * bias, settle)
-    t_T = _push(rec, plan, bias, hold)
+    t_T = _seated_push(rec, plan, bias, kappa, stroke, settle)
     v_pred = v_plan / (bias / kappa)  # embodied speed -> multiples of d per s
     t_fl = min(max(2.0 * v_pred / kappa, 0.1), 10.0)
     # watch the first part of the flight: half the predicted flight time, and at least
@@ -511,12 +518,8 @@ def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: 
     Raises :class:`_HopUnseen` when no clean flight was timed.
     """
     S = stroke.stroke
-    t_fall = math.sqrt(S / kappa)
     hold = HOLD_FRACTION * bias
-    seat(rec, 0.8 * bias, phi_b=stroke.phi_bottom, tol=0.02 * S, still=max(0.4, 1.8 * t_fall),
-         max_time=2.0 + 4.0 * t_fall)
-    rec.hold(0.98 * bias, settle)
-    t_T = _push(rec, plan, bias, hold)
+    t_T = _seated_push(rec, plan, bias, kappa, stroke, settle)
     v_pred = v_plan / (bias / kappa)
     t_max = rec.t + min(max(4.0 * v_pred / kappa, 0.5), 10.0)
     t_off = t_on = math.nan
