@@ -320,29 +320,17 @@ def _search_tau(
 def _projected_rss(C: FloatArray, Y: FloatArray) -> float:
     """Residual sum of squares of ``Y`` after projecting out the few columns of ``C``.
 
-    Modified Gram-Schmidt with one reorthogonalisation per column (as accurate as a
-    Householder QR for the one or two lag columns of the ``tau`` search, and ~10x
-    cheaper than a general least squares at this size); a column that the earlier
-    ones already span (relative norm below 1e-13) is skipped, as a rank-revealing
-    solve would. Non-finite columns raise :class:`EstimationError`.
+    The cost of the ``tau`` search: a reduced QR of the equilibrated columns (no solve
+    for the coefficients, which the cost does not need); a column that the earlier ones
+    already span (``|r_jj|`` below 1e-13) is left out, as a rank-revealing solve would.
+    Non-finite columns raise :class:`EstimationError`.
     """
     norms = np.sqrt(np.einsum("ij,ij->j", C, C))
     _check_columns(norms)
-    R = np.array(Y, dtype=np.float64, copy=True)
-    basis: list[FloatArray] = []
-    for j in range(C.shape[1]):
-        if not norms[j] > 0:
-            continue
-        v = C[:, j] / norms[j]
-        for _ in range(2):  # twice is enough (Kahan-Parlett)
-            for q in basis:
-                v = v - q * float(q @ v)
-        nv = float(np.sqrt(v @ v))
-        if nv <= 1e-13:
-            continue
-        q = v / nv
-        basis.append(q)
-        R -= np.outer(q, q @ R)
+    keep = norms > 0
+    q, r = np.linalg.qr(C[:, keep] / norms[keep])
+    q = q[:, np.abs(np.diag(r)) > 1e-13]
+    R = Y - q @ (q.T @ Y)
     return float(np.einsum("ij,ij->", R, R))
 
 

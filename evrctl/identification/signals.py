@@ -676,10 +676,10 @@ def _exp_filter_knots(
         x = hm / tau  # (nt,)
         a = np.exp(-x)
         e1 = _expn(1, x)
-        e2 = _expn(2, x)
+        e2 = _expn(2, x) if hold != "zoh" else None  # a zero-order hold has no slopes
         for i in range(nt):
             r = uu[:, :-1] * e1[i]
-            if hold != "zoh":  # the slopes of a zero-order hold are zero
+            if e2 is not None:
                 r += slope * (tau[i] * e2[i])
             y[:, i, 1:] = _first_order_scan(r, float(a[i]))
         return y

@@ -303,3 +303,18 @@ def test_projected_rss_equals_least_squares() -> None:
     assert _projected_rss(D, Y) == pytest.approx(float((r * r).sum()), rel=1e-12)
     with pytest.raises(EstimationError):
         _projected_rss(np.column_stack([C[:, 0], np.full(500, np.inf)]), Y)
+
+
+def test_compiled_scan_refuses_a_buffer_it_cannot_scan() -> None:
+    from evrctl.identification import signals
+
+    if signals._scan_c is None:
+        pytest.skip("no compiled core")
+    with pytest.raises(ValueError, match="float64"):
+        signals._scan_c(np.zeros(6, dtype=np.int64), 3, 0.5)
+    with pytest.raises(ValueError, match="rows of n"):
+        signals._scan_c(np.zeros(7), 3, 0.5)
+    with pytest.raises(TypeError):
+        signals._scan_c(np.zeros(6), 3)  # type: ignore[call-arg]
+    with pytest.raises(ValueError, match="contiguous"):
+        signals._scan_c(np.zeros(12)[::2], 3, 0.5)
