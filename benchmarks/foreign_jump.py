@@ -165,6 +165,9 @@ def run(cell: dict[str, Any], render: str = "projected") -> dict[str, Any]:
                wall=time.perf_counter() - t0, rounds=len(res.rounds), hops=len(res.hops),
                findings=";".join(getattr(f, "kind", str(f)) for f in getattr(res, "findings", ())),
                stroke_method=getattr(res, "stroke_method", None),
+               preload_rise=max((h.preload_rise / res.stroke for h in res.hops
+                                 if math.isfinite(h.preload_rise) and res.stroke),
+                                default=math.nan),
                tilt=(f"{res.tilt.source}:{100 * res.tilt.forward:.1f}%"
                      if getattr(res, "tilt", None) is not None else ""),
                true_shift=(100 * body.get("camera_height", 0.045) * math.sin(math.radians(20))

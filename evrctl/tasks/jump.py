@@ -24,7 +24,10 @@ the line, commands in the embodied unit of the leg actuator)
    (:func:`~evrctl.identification.fit_impulse_response`), adaptive rounds while the
    distance's relative 1-sigma exceeds ``target_std``; rounds fitted on their own data
    that disagree, or an identification that fails its own structure check, are a
-   ``model_mismatch`` finding and widen the 1-sigma.
+   ``model_mismatch`` finding and widen the 1-sigma. A stroke found by vision is then
+   climbed again with the identified loop when the identification raised no finding
+   (:func:`~evrctl.tasks.jump_phases.recheck_stroke`): the first climb ran on the lift's
+   rough scale and can stall short of the stop.
 5. **Calibrate** (:func:`~evrctl.tasks.jump_phases.calibrate`, the test hop): seated,
    the planned push executed vertically; the flight parabola measures the launch speed,
    push height, ``g/d`` and the landing posture. The identification is checked against
@@ -125,6 +128,7 @@ from evrctl.tasks.jump_phases import (
     measure,
     needed_speed,
     read_seat,
+    recheck_stroke,
     tilt,
 )
 
@@ -242,8 +246,11 @@ class JumpResult(ResultDisplay):
     status : str
         ``"jumped"`` (launched; :func:`evaluate_jump` turns it into ``"landed"`` or
         ``"missed"``), or why the task stopped safely: ``"lost"``, ``"no lift"``,
-        ``"no top"``, ``"not exciting"``, ``"identification failed"``, ``"infeasible"``,
-        ``"plant error"``, ``"error"`` (an unexpected failure: its type and message), or
+        ``"no top"``, ``"not exciting"``, ``"identification failed"``,
+        ``"model_mismatch"`` (the seated body floated off its seat under a pre-load below
+        the identified weight before the first test hop: no push is planned on that
+        model), ``"infeasible"``, ``"plant error"``, ``"error"`` (an unexpected failure:
+        its type and message), or
         ``"interrupted"`` (``KeyboardInterrupt``: the partial result, the legs off).
         Whatever the status, the plant received a zero command and the legs were
         switched off last (:attr:`stop_log` records any failure of that sequence).
@@ -533,13 +540,16 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     est = ident.estimate
     d_e, g_e = float(est.distance), float(est.g_over_b)
     tau_e = float(est.tau) if est.tau is not None else 0.1
+    ctl.retune(d_e, g_e, tau_e, ctl.omega)
+    if not ident.findings:  # a scale the loop can trust
+        st.stroke = stroke = recheck_stroke(rec, ctl, stroke, climb_speed=o.v_c)
     descend(rec, ctl, est, stroke, speed=o.v_c, pre_load=0.98)
     settle = max(0.6, 5.0 * tau_e)
     planner = LaunchPlanner(est, 0.9 * stroke.stroke * d_e, o.T_push, rec.dt, o.umax)
     err = getattr(rec.plant, "measurement_error", None)
     cal = calibrate(rec, planner, stroke, theta=o.theta, settle=settle, axis_height=0.0,
                     enabled=o.test_hop, quantization=err if err is not None else ident.quantum,
-                    combine=not ident.findings)
+                    combine=not any(f.kind == "model_mismatch" for f in ident.findings))
     st.hops = cal.hops
     st.estimate = est = cal.estimate
     st.findings.extend(cal.findings)
@@ -715,6 +725,7 @@ def _run_safely(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
         message = st.message
     except Abort as a:
         status, message = a.status, a.message
+        st.findings.extend(a.findings)
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted during {rec.phase!r}"
     except EvrError as exc:

@@ -92,6 +92,31 @@ def test_stroke_when_the_line_leaves_the_image(sensing: bool) -> None:
         assert st.method == "visible range" and st.stroke == st.usable
 
 
+def test_a_stalled_climb_is_found_by_the_identified_loop() -> None:
+    # the default jumper at gain 1.5 (one of the paper's sweep cells): the lift's scale
+    # is ~50 % off, the loop on it stalls at 0.09 d and vision takes the stall for the
+    # stop (the launch then pushed over half the stroke: -1.07 % aim). With the
+    # identified loop the second climb reaches the stop (0.167 d at d = 3 m).
+    with MujocoJumper(gain=1.5, quantization_offset=-0.0596, seed=0) as plant:
+        rec, seat_r, lf = _seat_and_lift(plant)
+        ctl = jp.Tracker(lf.distance, lf.hover, jp.bandwidth(lf.kappa, 0.15, 0.35), 0.1, 1 / 60)
+        first = jp.find_stroke(rec, ctl, seat_r, lf, climb_speed=0.12)
+        assert first.method == "vision" and first.stroke < 0.12  # the stall
+        b = 2 * 1.5 / 10.0  # the true gain: 2 legs x gain / body mass
+        ctl.retune(3.0 / b, 9.81 / b, 0.1, ctl.omega)  # what the identification gives
+        st = jp.recheck_stroke(rec, ctl, first, climb_speed=0.12)
+        y = rec.last_phi - st.phi_bottom
+        assert st.method == "vision, re-checked"
+        assert st.stroke == pytest.approx(0.5 / 3.0, abs=0.015)  # two pixel steps
+        assert y == pytest.approx(st.mid, abs=0.02)  # left at the new mid-stroke
+        assert rec.phases[-1][0] == "stroke check"
+        # a stroke found right stays as it was; one from leg sensing is not re-checked
+        again = jp.recheck_stroke(rec, ctl, st, climb_speed=0.12)
+        assert again.stroke == st.stroke
+        legs = jp.StrokeMeasurement(st.phi_bottom, 0.1, 0.1, "legs")
+        assert jp.recheck_stroke(rec, ctl, legs, climb_speed=0.12) is legs
+
+
 # ------------------------------------------------------------------- launch geometry
 def test_tilt_shift_inverts_the_projection() -> None:
     th = math.radians(20.0)
@@ -445,6 +470,54 @@ def test_a_flight_vision_never_sees_is_timed_by_the_contact_flag() -> None:
     assert msgs and "contact flag" in msgs[0]
     assert res.outcome is not None and res.outcome.success
     assert abs(res.outcome.aim_error) <= 0.03  # type: ignore[arg-type]
+
+
+def test_a_landing_watch_that_began_late_does_not_give_the_landing_posture() -> None:
+    # foreign body 100048 (weakly damped legs): the second hop's first fit predicted its
+    # landing 0.09 s late, the feet touched and bounced before the watch began, and the
+    # second touch (legs half compressed) was read as the landing posture, 0.07 d
+    # against 0.19 d: the launch landed 4.4 % short. Now that hop's posture is unknown
+    # and the launch uses the first hop's
+    body = foreign_body(100048)
+    with MujocoJumper(distance=2.263566442686866, tau=0.06588818550609868, resolution=200,
+                      gravity=8.311458568944717, gain=1.3665970106819891, render="projected",
+                      quantization_offset=0.022220027950808463, seed=0,
+                      **body) as plant:  # type: ignore[arg-type]
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=0))
+    assert len(res.hops) == 2
+    assert res.hops[0].landing_height == pytest.approx(0.19, abs=0.02)
+    assert math.isnan(res.hops[1].landing_height)
+    assert res.outcome is not None and abs(res.outcome.aim_error) <= 0.01  # type: ignore[arg-type]
+
+
+def test_a_preload_that_lifts_the_body_is_a_model_mismatch() -> None:
+    # the hidden configuration (1.62 m/s^2, gain 2, lag 0.15 s, 5.8 m): the weak
+    # oscillation left g/b 15 % too large with a 1-sigma of 0.1 %. The pre-load at 0.98
+    # of that weight floated the seated body 40 % of its stroke up, and the hop planned
+    # on it missed the platform by 87 %. Now no push is planned on it: the task stops
+    # with status model_mismatch, says why, and ends with a zero command
+    with MujocoJumper(distance=5.839630949623232, tau=0.15073531524826847, resolution=200,
+                      gravity=1.62, gain=1.9905975200331723, render="projected",
+                      quantization_offset=-0.00342830620114698, seed=1) as plant:
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=1))
+    assert res.status == "model_mismatch", (res.status, res.message)
+    assert "lifted the seated body" in res.message
+    assert any(f.kind == "model_mismatch" and "pre-load" in f.message for f in res.findings)
+    assert res.plan is None and res.u[-1] == 0.0
+
+
+def test_a_preload_lift_after_the_first_hop_widens_g_b() -> None:
+    from evrctl.tasks.jump_phases.launch import PRELOAD_RISE_LIMIT, _preload_finding
+
+    S = 0.1
+    hop = jp.HopMeasurement(33.0, 1.0, 2.1, 0.13, 3.27, 0.002, 60, 2.2, 0.16, 0.003,
+                            preload_rise=0.002)
+    assert _preload_finding([hop], S) is None  # a soft seat's compliance
+    lifted = replace(hop, preload_rise=2 * PRELOAD_RISE_LIMIT * S)
+    f = _preload_finding([hop, lifted], S)
+    assert f is not None and f.kind == "model_mismatch" and "30 % of the stroke" in f.message
+    assert _preload_finding([replace(hop, preload_rise=math.nan)], S) is None
+    assert lifted.to_dict()["preload_rise"] == pytest.approx(0.03)
 
 
 def test_the_extension_bump_sees_the_shift_where_the_static_reading_cannot() -> None:

@@ -12,6 +12,7 @@ seat                      :func:`read_seat`                      :class:`SeatRea
 lift                      :func:`lift`                           :class:`LiftEstimate`
 stroke                    :func:`find_stroke`                    :class:`StrokeMeasurement`
 oscillate + identify      :func:`measure`                        :class:`Identification`
+stroke check              :func:`recheck_stroke`                 :class:`StrokeMeasurement`
 descend                   :func:`descend`                        (seated, pre-loaded)
 calibrate (test hop)      :func:`calibrate` / :func:`test_hop`   :class:`Calibration`
 tilt                      :func:`tilt`                           :class:`TiltMeasurement`
@@ -73,7 +74,13 @@ from evrctl.tasks.jump_phases.launch import (
     timed_hop,
 )
 from evrctl.tasks.jump_phases.lift import LiftEstimate, SeatReading, lift, ramp_fit, read_seat
-from evrctl.tasks.jump_phases.stroke import StrokeMeasurement, bandwidth, find_stroke, move_to
+from evrctl.tasks.jump_phases.stroke import (
+    StrokeMeasurement,
+    bandwidth,
+    find_stroke,
+    move_to,
+    recheck_stroke,
+)
 
 __all__ = [
     "HOLD_FRACTION",
@@ -112,6 +119,7 @@ __all__ = [
     "oscillation_limit",
     "ramp_fit",
     "read_seat",
+    "recheck_stroke",
     "seat",
     "test_hop",
     "tilt",

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,17 +36,21 @@ MAX_STEPS_PER_FRAME = 10_000
 class Abort(EvrError):
     """Ends the task safely with a documented status and a message.
 
+    ``findings`` carries what the phase had found before it stopped (they reach the
+    result's ``findings``).
+
     Examples
     --------
     >>> a = Abort("lost", "no frame")
-    >>> a.status, str(a)
-    ('lost', 'no frame')
+    >>> a.status, str(a), a.findings
+    ('lost', 'no frame', [])
     """
 
     def __init__(self, status: str, message: str) -> None:
         super().__init__(message)
         self.status = status
         self.message = message
+        self.findings: list[Any] = []
 
 
 @dataclass

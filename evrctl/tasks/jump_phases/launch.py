@@ -112,6 +112,11 @@ class HopMeasurement(ResultDisplay):
     source : {"vision", "contact"}
         ``"contact"``: the line left the image in flight; the hop was timed by the
         contact flag (:func:`timed_hop`), ``gravity`` is the identified ``g/d``.
+    preload_rise : float
+        Rise of the reading (``d``) while the seated body was pre-loaded at 0.98 of the
+        identified weight before the push; NaN when not read. A rise well above the
+        seat's compliance means the identified ``g/b`` is too large (see
+        :data:`PRELOAD_RISE_LIMIT`).
 
     Examples
     --------
@@ -131,6 +136,7 @@ class HopMeasurement(ResultDisplay):
     landing_height: float = math.nan
     gravity_std: float = math.nan
     source: str = "vision"
+    preload_rise: float = math.nan
 
     @property
     def correction(self) -> float:
@@ -144,7 +150,8 @@ class HopMeasurement(ResultDisplay):
                 "push_height": self.push_height, "gravity": self.gravity, "rms": f(self.rms),
                 "n_frames": self.n_frames, "speed_needed": self.speed_needed,
                 "correction": self.correction, "landing_height": f(self.landing_height),
-                "gravity_std": f(self.gravity_std), "source": self.source}
+                "gravity_std": f(self.gravity_std), "source": self.source,
+                "preload_rise": f(self.preload_rise)}
 
 
 @dataclass(frozen=True, repr=False)
@@ -337,14 +344,39 @@ def _push(rec: Recorder, plan: JumpPlan, bias: float, hold: float) -> float:
 
 
 def _seated_push(rec: Recorder, plan: JumpPlan, bias: float, kappa: float,
-                 stroke: StrokeMeasurement, settle: float) -> float:
-    """Seat (bounded by the stroke's free-fall time scale), pre-load, push; ``t_T``."""
+                 stroke: StrokeMeasurement, settle: float,
+                 refuse_lift: bool = True) -> tuple[float, float]:
+    """Seat (bounded by the stroke's free-fall time scale), pre-load, push.
+
+    Returns ``t_T`` and the reading's rise during the pre-load (``d``; NaN when too few
+    frames were seen). At 0.98 of the identified weight a body whose ``g/b`` was
+    identified too large by more than 2 % floats off its seat: with ``refuse_lift`` (no
+    hop has calibrated the push yet) a rise above :data:`PRELOAD_RISE_LIMIT` of the
+    stroke raises :class:`_PreloadLifted` before the push (a push planned on that model
+    can throw the body far out of view).
+    """
     S = stroke.stroke
     t_fall = math.sqrt(S / kappa)  # the stroke's free-fall time scale (s)
     seat(rec, 0.8 * bias, phi_b=stroke.phi_bottom, tol=0.02 * S,
          still=max(0.4, 1.8 * t_fall), max_time=2.0 + 4.0 * t_fall)
+    _, p_seat = rec.frames_between(rec.t - 0.25, rec.t)
     rec.hold(0.98 * bias, settle)
-    return _push(rec, plan, bias, HOLD_FRACTION * bias)
+    _, p_load = rec.frames_between(rec.t - min(0.25, 0.5 * settle), rec.t)
+    rise = float(np.median(p_load) - np.median(p_seat)) \
+        if p_seat.size >= 3 and p_load.size >= 3 else math.nan
+    if refuse_lift and rise > PRELOAD_RISE_LIMIT * S:
+        raise _PreloadLifted(rise, S)
+    return _push(rec, plan, bias, HOLD_FRACTION * bias), rise
+
+
+class _PreloadLifted(Abort):
+    """The pre-load at 0.98 of the identified weight lifted the seated body."""
+
+    def __init__(self, rise: float, S: float) -> None:
+        super().__init__("model_mismatch", (
+            f"the pre-load at 0.98 of the identified weight lifted the seated body by "
+            f"{rise:.3g} d ({100 * rise / S:.0f} % of the stroke) before a test hop: the "
+            f"identified g/b is too large by at least 2 %, so no push is planned on it"))
 
 
 class _HopUnseen(Abort):
@@ -357,19 +389,21 @@ class _HopUnseen(Abort):
 def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: float,
              stroke: StrokeMeasurement, *, settle: float, theta: float,
              axis_height: float, quantization: object = None,
-             prior: tuple[float, float] | None = None) -> HopMeasurement:
+             prior: tuple[float, float] | None = None,
+             refuse_lift: bool = True) -> HopMeasurement:
     """One vertical test hop: seat, pre-load, push, fly (legs held), fit the parabola.
 
     Every wait is bounded from ``kappa`` (the identified ``g/d``) and the stroke, with
     absolute caps; too few frames in flight raise :class:`Abort` (``"lost"``).
     ``quantization`` (the readings' quantum, or the plant's declared ``(period, rms)``)
     enters the 1-sigma of the measured ``g/d``. ``prior``: the earlier hops' ``g/d`` and
-    its 1-sigma (see :func:`_shared_curvature`).
+    its 1-sigma (see :func:`_shared_curvature`). ``refuse_lift``: a pre-load that lifts
+    the body stops the hop before its push (see :func:`_seated_push`).
     """
     S = stroke.stroke
     phi_b = stroke.phi_bottom
     hold = HOLD_FRACTION * bias
-    t_T = _seated_push(rec, plan, bias, kappa, stroke, settle)
+    t_T, rise = _seated_push(rec, plan, bias, kappa, stroke, settle, refuse_lift)
     v_pred = v_plan / (bias / kappa)  # embodied speed -> multiples of d per s
     t_fl = min(max(2.0 * v_pred / kappa, 0.1), 10.0)
     # watch the first part of the flight: half the predicted flight time, and at least
@@ -403,12 +437,17 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
     # camera height then, from the parabola, is the landing posture's height
     t_end = t_land + 0.3
     e_land = math.nan
+    # the watch began at the first fit's landing time; when the refined parabola lands
+    # before it, the first touch may have come (and bounced off) unseen: the height of a
+    # later touch is not the landing posture's (measured: legs half compressed, 0.07 d
+    # against 0.19 d, and the launch landed 4.4 % short)
+    late = rec.t > t_T + 2.0 * a1 / c - LANDING_WATCH_MARGIN
     first = True
     while rec.t < t_end:
         if rec.step(hold).contact:
             # in contact at the first step: it landed before the watch began (the
             # landing time was predicted late), so its height is not known
-            if not first:
+            if not (first or late):
                 s_c = rec.t - 0.5 * rec.dt - t_T
                 e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c
             break
@@ -419,7 +458,7 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
     _reseat(rec, stroke, bias, kappa)
     return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
                           gravity=c, rms=rms, n_frames=int(t.size), speed_needed=v_need,
-                          landing_height=e_land, gravity_std=c_std)
+                          landing_height=e_land, gravity_std=c_std, preload_rise=rise)
 
 
 def _shared_curvature(s: FloatArray, y: FloatArray, fit: tuple[float, float, float, float],
@@ -459,6 +498,15 @@ def _prior(done: list[HopMeasurement]) -> tuple[float, float] | None:
     return (h.gravity, h.gravity_std) if math.isfinite(h.gravity_std) else None
 
 
+#: A pre-load rise above this fraction of the stroke is the body floating off its seat
+#: (a soft seat's compliance gives about 2 % of the stroke; measured on the hidden
+#: configuration: 20-83 % of the stroke where ``g/b`` was 3.9-15 % too large).
+PRELOAD_RISE_LIMIT = 0.15
+#: Relative 1-sigma given to ``g/b`` when the pre-load lifted the body (it is too large by
+#: at least the 2 % below hover the pre-load is set at).
+PRELOAD_G_SHARE = 0.03
+
+
 def _check_hop(est: ImpulseEstimate, hop: HopMeasurement, *, combine: bool = True,
                ) -> tuple[ImpulseEstimate, Finding | None]:
     """The identification against the hop's ``g/d``: combined, or a model_mismatch.
@@ -470,10 +518,11 @@ def _check_hop(est: ImpulseEstimate, hop: HopMeasurement, *, combine: bool = Tru
     oscillation's dynamics, whose DC gain is its poorly excited direction (weak gravity
     with a large gain leaves it at 1-3 % while ``g_b`` is within 0.05 %).
 
-    Consistent (within 3 sigma) and ``combine`` (the identification raised no finding,
-    so its ``g_b`` is trusted): the inverse-variance mean of the two, which is then
-    dominated by the hop. Consistent otherwise: the identification stands (a ``g_b``
-    from a contradicted or weakly excited fit can be biased beyond its 1-sigma, and
+    Consistent (within 3 sigma) and ``combine`` (the identification raised no
+    ``model_mismatch`` and the pre-load did not lift the body, so ``g_b`` is trusted):
+    the inverse-variance mean of the two, which is then dominated by the hop. Consistent
+    otherwise: the identification stands (a ``g_b`` from a contradicted fit, or one the
+    pre-load contradicts, can be biased beyond its 1-sigma, and
     ``d_hop`` inherits that bias). Inconsistent: their midpoint, the 1-sigma widened to
     cover both (that of ``g_b`` too, which may be what is wrong), and a
     ``model_mismatch`` finding.
@@ -519,7 +568,7 @@ def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: 
     """
     S = stroke.stroke
     hold = HOLD_FRACTION * bias
-    t_T = _seated_push(rec, plan, bias, kappa, stroke, settle)
+    t_T, rise = _seated_push(rec, plan, bias, kappa, stroke, settle)
     v_pred = v_plan / (bias / kappa)
     t_max = rec.t + min(max(4.0 * v_pred / kappa, 0.5), 10.0)
     t_off = t_on = math.nan
@@ -543,7 +592,7 @@ def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: 
     v_need, _ = needed_speed(kappa, a0, S, theta, axis_height)
     return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
                           gravity=kappa, rms=math.nan, n_frames=0, speed_needed=v_need,
-                          source="contact")
+                          source="contact", preload_rise=rise)
 
 
 def _reseat(rec: Recorder, stroke: StrokeMeasurement, bias: float, kappa: float) -> None:
@@ -563,8 +612,10 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
 
     Without ``enabled`` (``test_hop=False``) the launch comes from the identification
     alone (legs assumed extended at landing, the push as planned). ``combine``: the
-    identification raised no finding, so a consistent hop refines its distance (see
-    :func:`_check_hop`).
+    identification raised no ``model_mismatch``, so a consistent hop refines its distance
+    (see :func:`_check_hop`); a weakly excited oscillation (``beyond_range``) has a poor
+    distance but a sound ``g/b``, which the pre-load checks: a body lifted by it is a
+    ``model_mismatch`` and refines nothing.
     """
     est = planner.estimate
     d_e, g_e = float(est.distance), float(est.g_over_b)
@@ -580,37 +631,17 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
     done: list[HopMeasurement] = []
     findings: list[Finding] = []
     e_land, push = S, planner.stroke_e / d_e
+    lifted = False
     if enabled:
         rec.begin("test hop")
-        for _ in range(hops):
-            try:
-                h = test_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan, kappa, stroke,
-                             settle=settle, theta=theta, axis_height=axis_height,
-                             quantization=quantization, prior=_prior(done))
-            except _HopUnseen as lost:
-                # the hop flew the line out of the image: land and re-seat; then launch
-                # from the earlier hops, or from a hop timed by the contact flag, or from
-                # the identification alone, saying so
-                _reseat(rec, stroke, g_e, kappa)
-                basis = "the earlier hops"
-                if not done:
-                    try:
-                        done.append(timed_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan,
-                                              kappa, stroke, settle=settle, theta=theta,
-                                              axis_height=axis_height))
-                        v_plan *= done[-1].correction
-                        basis = ("a hop timed by the contact flag (its take-off speed from "
-                                 "the flight time and the identified g/d)")
-                    except _HopUnseen:
-                        basis = "the identification alone"
-                findings.append(Finding("hop_unobserved", f"{lost}: the line left the image "
-                                        f"during the test hop; the launch uses {basis}"))
-                break
-            done.append(h)
-            v_plan *= h.correction
-            # hop again when far off, or when the corrected launch needs a shorter push
-            if not planner.fit_stroke(v_plan, g_e) and abs(h.correction - 1.0) <= 0.08:
-                break
+        try:
+            v_plan, lifted = _hops(rec, planner, stroke, done, findings, hops, v_plan, g_e,
+                                   kappa, settle=settle, theta=theta,
+                                   axis_height=axis_height, quantization=quantization)
+        except Abort as a:  # what was found so far reaches the result
+            own = [Finding("model_mismatch", str(a))] if isinstance(a, _PreloadLifted) else []
+            a.findings = [*findings, *own, *a.findings]
+            raise
         rec.end()
         if not done:
             return Calibration(v_plan, v_id, (), e_land, kappa, push, est, tuple(findings))
@@ -619,10 +650,74 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
         # the landing posture: the latest hop whose first contact was seen
         e_land = next((h.landing_height for h in reversed(done)
                        if 0.2 * S <= h.landing_height <= 2.0 * S), S)
+        if lifted:
+            # g_b is too large by at least 2 %: its 1-sigma covers that, and the hop's
+            # distance (g_b / kappa) inherits the error, so it refines nothing
+            est = widen(est, float(est.distance), float(est.std.distance),
+                        math.hypot(float(est.std.g_over_b),
+                                   PRELOAD_G_SHARE * float(est.g_over_b)))
+            combine = False
         est, f = _check_hop(est, last, combine=combine)
         if f is not None:
             findings.append(f)
     return Calibration(v_plan, v_id, tuple(done), e_land, kappa, push, est, tuple(findings))
+
+
+def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
+          done: list[HopMeasurement], findings: list[Finding], hops: int, v_plan: float,
+          g_e: float, kappa: float, *, settle: float, theta: float, axis_height: float,
+          quantization: object) -> tuple[float, bool]:
+    """Up to ``hops`` test hops, each correcting the planned speed; appends to ``done`` and
+    ``findings``. Returns the corrected planned speed and whether a pre-load lifted the
+    body (:func:`_preload_finding`). Before the first hop such a lift raises
+    :class:`_PreloadLifted` (no push is planned on a model the seat contradicts); after
+    it the hops go on, their push calibrated by the first."""
+    for _ in range(hops):
+        try:
+            h = test_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan, kappa, stroke,
+                         settle=settle, theta=theta, axis_height=axis_height,
+                         quantization=quantization, prior=_prior(done),
+                         refuse_lift=not done)
+        except _HopUnseen as lost:
+            # the hop flew the line out of the image: land and re-seat; then launch
+            # from the earlier hops, or from a hop timed by the contact flag, or from
+            # the identification alone, saying so
+            _reseat(rec, stroke, g_e, kappa)
+            basis = "the earlier hops"
+            if not done:
+                try:
+                    done.append(timed_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan,
+                                          kappa, stroke, settle=settle, theta=theta,
+                                          axis_height=axis_height))
+                    v_plan *= done[-1].correction
+                    basis = ("a hop timed by the contact flag (its take-off speed from "
+                             "the flight time and the identified g/d)")
+                except _HopUnseen:
+                    basis = "the identification alone"
+            findings.append(Finding("hop_unobserved", f"{lost}: the line left the image "
+                                    f"during the test hop; the launch uses {basis}"))
+            break
+        done.append(h)
+        v_plan *= h.correction
+        # hop again when far off, or when the corrected launch needs a shorter push
+        if not planner.fit_stroke(v_plan, g_e) and abs(h.correction - 1.0) <= 0.08:
+            break
+    f = _preload_finding(done, stroke.stroke)
+    if f is not None:
+        findings.append(f)
+    return v_plan, f is not None
+
+
+def _preload_finding(hops: list[HopMeasurement], S: float) -> Finding | None:
+    """A ``model_mismatch`` finding when a hop's pre-load lifted the body."""
+    rises = [h.preload_rise for h in hops if math.isfinite(h.preload_rise)]
+    if not rises or max(rises) <= PRELOAD_RISE_LIMIT * S:
+        return None
+    r = max(rises)
+    return Finding("model_mismatch", f"the pre-load at 0.98 of the identified weight lifted "
+                   f"the seated body by {r:.3g} d ({100 * r / S:.0f} % of the stroke) before "
+                   f"a later test hop: the identified g/b is too large by at least 2 % (its "
+                   f"1-sigma is widened to {100 * PRELOAD_G_SHARE:.0f} %)")
 
 
 def tilt_shift(phi_b: float, phi_t: float, theta: float) -> tuple[float, float]:
@@ -648,6 +743,11 @@ def tilt_shift(phi_b: float, phi_t: float, theta: float) -> tuple[float, float]:
     num = T - phi_b
     # dl/dT = (den - num s) / den^2
     return num / den, abs((den - num * s) / (den * den))
+
+
+#: The landing watch must begin this long (s) before the refined parabola's landing time
+#: for its first contact to be the first touch-down.
+LANDING_WATCH_MARGIN = 0.03
 
 
 #: Rise of the upright/tilted extension bump, as a fraction of the usable stroke.

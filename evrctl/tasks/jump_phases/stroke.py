@@ -8,6 +8,11 @@ line leaves the image before the top (a line far below the camera at a short dis
 the climb stops at the top of the *visible* range and comes back into view; with leg
 sensing the whole stroke in multiples of ``d`` still follows from the readings against
 the leg extension (the camera height is linear in it).
+
+The first climb runs on the lift's rough scale (its ``d`` can be 50 % off), and a loop
+that far from its tuning can stall on the way up, which vision cannot tell from the
+stop. Once the oscillation has identified the body, :func:`recheck_stroke` climbs again
+with the tuned loop and keeps the higher top when it is clearly higher.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from evrctl.tasks.jump_phases.control import Tracker, min_jerk, track
 from evrctl.tasks.jump_phases.driver import Abort, Recorder
 from evrctl.tasks.jump_phases.lift import LiftEstimate, SeatReading
 
-__all__ = ["StrokeMeasurement", "bandwidth", "find_stroke", "move_to"]
+__all__ = ["StrokeMeasurement", "bandwidth", "find_stroke", "move_to", "recheck_stroke"]
 
 
 @dataclass(frozen=True)
@@ -39,8 +44,9 @@ class StrokeMeasurement:
         oscillation stays inside it.
     method : str
         ``"vision"`` (the reading stopped rising), ``"legs"`` (leg position sensing),
-        or ``"visible range"`` (the line left the image first; the stroke is what was
-        seen).
+        ``"visible range"`` (the line left the image first; the stroke is what was
+        seen), or ``"vision, re-checked"`` (the tuned loop's second climb rose higher
+        than the first: see :func:`recheck_stroke`).
 
     Examples
     --------
@@ -79,6 +85,22 @@ def _top_by_vision(hist: list[tuple[float, float]], t: float) -> bool:
     recent = [v for (tt, v) in hist if tt > t - 0.25]
     before = [v for (tt, v) in hist if t - 0.5 < tt <= t - 0.25]
     return bool(before) and float(np.median(recent)) <= float(np.median(before)) + 0.005
+
+
+def _climb_top(rec: Recorder, hist: list[tuple[float, float]], legs: list[tuple[float, float]],
+               t: float, y: float, ref: float, t_c: float, y0: float) -> str:
+    """One usable frame of a climb (reading ``y``, reference ``ref``, started at ``t_c``
+    from ``y0``): ``"legs"`` (leg sensing at its end), ``"vision"`` (the reference runs
+    away from a body that no longer rises) or ``""``; records the frame."""
+    hist.append((t, y))
+    ext = rec.leg_extension()
+    if ext is not None:
+        legs.append((ext, y))
+        if ext >= 0.98 and t - t_c >= 0.3:
+            return "legs"
+    if ref - y < 0.03 or t - t_c < 0.6 or y < y0 + 0.03:
+        return ""
+    return "vision" if _top_by_vision(hist, t) else ""
 
 
 def find_stroke(rec: Recorder, ctl: Tracker, seat_r: SeatReading, lift_r: LiftEstimate, *,
@@ -124,19 +146,8 @@ def find_stroke(rec: Recorder, ctl: Tracker, seat_r: SeatReading, lift_r: LiftEs
                 raise Abort("lost", f"target lost during 'stroke' at t = {t:.3f} s "
                             f"({rec.lost_reason})")
             return False
-        hist.append((t, y))
-        ext = rec.leg_extension()
-        if ext is not None:
-            legs.append((ext, y))
-            if ext >= 0.98 and t - t_c >= 0.3:
-                found["how"] = "legs"
-                return True
-        if climb(t)[0] - y < 0.03 or t - t_c < 0.6 or y < y0 + 0.03:
-            return False
-        if _top_by_vision(hist, t):
-            found["how"] = "vision"
-            return True
-        return False
+        found["how"] = _climb_top(rec, hist, legs, t, y, climb(t)[0], t_c, y0)
+        return bool(found["how"])
 
     rec.watch_dropout = False
     track(rec, ctl, climb, max_time, phi_b=phi_b, stop=at_top)
@@ -159,6 +170,112 @@ def find_stroke(rec: Recorder, ctl: Tracker, seat_r: SeatReading, lift_r: LiftEs
     move_to(rec, ctl, 0.5 * usable, phi_b=phi_b, speed=v_c)
     rec.end()
     return StrokeMeasurement(phi_b, stroke, usable, method)
+
+
+#: A second climb's top must exceed the first by this fraction of the stroke to replace it
+#: (a soft stop pressed by a stiffer loop gives a little more; a stall gives far less).
+RECHECK_MARGIN = 0.1
+#: Longest time off its feet (s) that is a bounce at the stop (a light body hops there).
+OFF_FEET_TIME = 0.15
+
+
+def recheck_stroke(rec: Recorder, ctl: Tracker, stroke: StrokeMeasurement, *,
+                   climb_speed: float, max_time: float = 20.0) -> StrokeMeasurement:
+    """Phase "stroke check": climb again with the identified loop; the higher top if clear.
+
+    Only a stroke found by vision is re-checked (leg sensing and the visible range do not
+    depend on the loop), and only on an identification that raised no finding (the
+    caller's decision: a wrong scale presses the body off its feet at the top). The climb
+    is the same as :func:`find_stroke`'s, from the present reading, bounded by the time
+    to climb five of the first strokes and 0.1 ``d`` (a stall can read a third of the
+    stroke) and by ``max_time``; with leg sensing it also ends
+    where the legs do (method ``"legs"``). A top higher by more than
+    ``RECHECK_MARGIN`` of the stroke replaces the first (method
+    ``"vision, re-checked"``); otherwise, or when the line leaves the image, the contact
+    flag stays down longer than ``OFF_FEET_TIME`` (the body was pressed off its
+    feet) or no top is seen, the first measurement stands.
+    The body is left at the mid-stroke of the result.
+
+    Examples
+    --------
+    >>> from evrctl.hardware import MujocoJumper
+    >>> rec = Recorder(MujocoJumper(), max_dropout=0.15)
+    >>> _ = rec.reset(0)
+    >>> from evrctl.tasks.jump_phases.lift import lift, read_seat
+    >>> s0 = read_seat(rec); lf = lift(rec, s0, u_start=2.0, doubling=0.5, rise=0.06)
+    >>> ctl = Tracker(lf.distance, lf.hover, bandwidth(lf.kappa, 0.15, 0.35), 0.1, 1 / 60)
+    >>> first = find_stroke(rec, ctl, s0, lf, climb_speed=0.12)
+    >>> short = StrokeMeasurement(first.phi_bottom, 0.09, 0.09, "vision")  # a stalled climb
+    >>> st = recheck_stroke(rec, ctl, short, climb_speed=0.12)
+    >>> st.method, abs(st.stroke - 0.5 / 3) < 0.02               # within two pixel steps
+    ('vision, re-checked', True)
+    """
+    if stroke.method != "vision":
+        return stroke
+    rec.begin("stroke check")
+    phi_b, v_c, S = stroke.phi_bottom, climb_speed, stroke.stroke
+    y0 = rec.last_phi - phi_b if math.isfinite(rec.last_phi) else stroke.mid
+    t_c = rec.t
+    hist: list[tuple[float, float]] = []
+    legs: list[tuple[float, float]] = []
+    found = {"how": ""}
+
+    def climb(t: float) -> tuple[float, float, float, float]:
+        return y0 + v_c * (t - t_c), v_c, 0.0, 0.0
+
+    airborne: list[float] = []  # since when the contact flag is down
+
+    def at_top(t: float, y: float | None) -> bool:
+        if rec.last_obs is not None and not rec.last_obs.contact:
+            airborne.append(t)
+            if t - airborne[0] > OFF_FEET_TIME:  # pressed off its feet, not a bounce
+                found["how"] = "off its feet"
+                return True
+        else:
+            airborne.clear()
+        if y is None:
+            if t - (hist[-1][0] if hist else t_c) > rec.max_dropout:
+                found["how"] = "lost"
+                return True
+            return False
+        found["how"] = _climb_top(rec, hist, legs, t, y, climb(t)[0], t_c, y0)
+        return bool(found["how"])
+
+    watch = rec.watch_dropout
+    rec.watch_dropout = False
+    bound = min(max_time, 1.5 + max(5.0 * S + 0.1 - y0, 0.0) / v_c)
+    track(rec, ctl, climb, bound, phi_b=phi_b, stop=at_top)
+    result = stroke
+    if found["how"] == "lost":  # keep the first; back into view
+        bound_back = 2.0 + 4.0 * math.sqrt(2.0 * max(S, 0.01) / (0.1 * max(
+            ctl.hover / max(ctl.distance, 1e-9), 1e-6)))
+        _sink_into_view(rec, ctl, bound_back)
+    elif found["how"] in ("vision", "legs"):
+        full = _stroke_from_legs(legs) if found["how"] == "legs" else None
+        top = full if full is not None else _top_reading(rec) - phi_b
+        if top > (1.0 + RECHECK_MARGIN) * S:
+            result = StrokeMeasurement(phi_b, top, top, "legs" if full is not None
+                                       else "vision, re-checked")
+    if found["how"] != "lost":
+        ctl.reset(ctl.hover)
+    rec.watch_dropout = watch
+    move_to(rec, ctl, result.mid, phi_b=phi_b, speed=v_c)
+    rec.end()
+    return result
+
+
+def _sink_into_view(rec: Recorder, ctl: Tracker, bound: float) -> None:
+    """Hold 0.9 of the hover command until three frames in a row are usable again."""
+    t0 = rec.t
+    n_seen = 0
+    while n_seen < 3:
+        obs = rec.to_frame(0.9 * ctl.hover)
+        if rec.t - t0 > bound:
+            raise Abort("lost", f"the line left the image at the top of the stroke and was "
+                        f"not seen again within {bound:.3g} s")
+        if obs.frame_time is not None:
+            n_seen = n_seen + 1 if math.isfinite(rec.last_phi) else 0
+    ctl.reset(0.9 * ctl.hover)
 
 
 def _top_reading(rec: Recorder) -> float:
@@ -194,17 +311,7 @@ def _recover_view(rec: Recorder, ctl: Tracker, hist: list[tuple[float, float]],
     """
     top_seen = max(v for _, v in hist)
     kappa = max(lift_r.kappa, 1e-6)
-    bound = 2.0 + 4.0 * math.sqrt(2.0 * max(top_seen, 0.01) / (0.1 * kappa))
-    t0 = rec.t
-    n_seen = 0
-    while n_seen < 3:
-        obs = rec.to_frame(0.9 * ctl.hover)
-        if rec.t - t0 > bound:
-            raise Abort("lost", f"the line left the image at the top of the stroke and was "
-                        f"not seen again within {bound:.3g} s")
-        if obs.frame_time is not None:
-            n_seen = n_seen + 1 if math.isfinite(rec.last_phi) else 0
-    ctl.reset(0.9 * ctl.hover)
+    _sink_into_view(rec, ctl, 2.0 + 4.0 * math.sqrt(2.0 * max(top_seen, 0.01) / (0.1 * kappa)))
     # a margin below the last reading seen (the line's image leaves the frame there)
     return 0.9 * top_seen
 
