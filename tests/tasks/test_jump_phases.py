@@ -71,6 +71,32 @@ def test_stroke_by_leg_sensing() -> None:
     assert st.usable == st.stroke
 
 
+@pytest.mark.parametrize("guard", [False, True])
+def test_with_leg_sensing_a_stalled_climb_is_not_the_top(
+        guard: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    # foreign body 100018 (leg sensing, a soft seat), the task's own first phases: the
+    # lift's scale left the climb's loop detuned, it stalled at 0.4 of the stroke and
+    # vision took the stall for the top (guard off); the oscillation planned on that
+    # stroke was too small to measure (distance 83 % off) and the launch missed. With
+    # the guard the climb goes on until the legs reach their end
+    if not guard:
+        monkeypatch.setattr("evrctl.tasks.jump_phases.stroke.LEGS_NOT_AT_TOP", 0.0)
+    with MujocoJumper(render="projected", quantization_offset=-0.4801658545300631, seed=1,
+                      **foreign_body(100018)) as plant:  # type: ignore[arg-type]
+        rec = jp.Recorder(plant, max_dropout=0.15)
+        rec.reset(1)
+        seat_r = jp.read_seat(rec)
+        lf = jp.lift(rec, seat_r, u_start=2.0, doubling=0.5, rise=0.06)
+        ctl = jp.Tracker(lf.distance, lf.hover, jp.bandwidth(lf.kappa, 0.15, 0.35), 0.1,
+                         rec.frame_period())
+        st = jp.find_stroke(rec, ctl, seat_r, lf, climb_speed=0.12)
+    if guard:
+        assert st.method == "legs"
+        assert st.stroke == pytest.approx(0.5214 / 3.0, rel=0.05)
+    else:
+        assert st.method == "vision" and st.stroke < 0.6 * 0.5214 / 3.0
+
+
 @pytest.mark.parametrize("sensing", [False, True])
 def test_stroke_when_the_line_leaves_the_image(sensing: bool) -> None:
     # at 1 m the line 0.55 m below the camera leaves a 80 degree field of view 0.29 m

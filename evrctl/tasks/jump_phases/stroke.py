@@ -87,17 +87,26 @@ def _top_by_vision(hist: list[tuple[float, float]], t: float) -> bool:
     return bool(before) and float(np.median(recent)) <= float(np.median(before)) + 0.005
 
 
+#: With leg sensing, vision's top is taken only from this leg extension up: below it the
+#: climb stalled (a detuned loop; measured: a stall at 0.4 of the stroke read as the top
+#: spoilt the identification, 83 % off, and the launch missed).
+LEGS_NOT_AT_TOP = 0.9
+
+
 def _climb_top(rec: Recorder, hist: list[tuple[float, float]], legs: list[tuple[float, float]],
                t: float, y: float, ref: float, t_c: float, y0: float) -> str:
     """One usable frame of a climb (reading ``y``, reference ``ref``, started at ``t_c``
     from ``y0``): ``"legs"`` (leg sensing at its end), ``"vision"`` (the reference runs
-    away from a body that no longer rises) or ``""``; records the frame."""
+    away from a body that no longer rises, and the legs, when sensed, are near their
+    end) or ``""``; records the frame."""
     hist.append((t, y))
     ext = rec.leg_extension()
     if ext is not None:
         legs.append((ext, y))
         if ext >= 0.98 and t - t_c >= 0.3:
             return "legs"
+        if ext < LEGS_NOT_AT_TOP:  # the legs say the body stalled short of its stop
+            return ""
     if ref - y < 0.03 or t - t_c < 0.6 or y < y0 + 0.03:
         return ""
     return "vision" if _top_by_vision(hist, t) else ""
