@@ -58,6 +58,21 @@ def test_lift_off_is_decided_from_the_dynamics(soft: float) -> None:
     assert [p[0] for p in rec.phases] == ["lift"]
 
 
+def test_two_lift_ramps_that_disagree_keep_the_softer_loop() -> None:
+    # foreign body 100055 at 100 px (five pixel rows during the fast ramp, a compliant
+    # seat): the fast ramp's fit gave g/d 0.157 against 7.4, the loop tuned on it was
+    # 47x too stiff and threw the body out of view during the climb ("lost"). The slow
+    # ramp's 14.75 disagrees by more than 3x: the larger is kept
+    with MujocoJumper(distance=1.939143576459813, tau=0.13650495743794283, resolution=100,
+                      gravity=14.355994856799594, gain=1.497200978621734, render="projected",
+                      quantization_offset=-0.058070588545962254, seed=1,
+                      **foreign_body(100055)) as plant:  # type: ignore[arg-type]
+        rec = jp.Recorder(plant, max_dropout=0.15)
+        rec.reset(1)
+        lf = jp.lift(rec, jp.read_seat(rec), u_start=2.0, doubling=0.5, rise=0.06)
+    assert 7.4 / 3.0 < lf.kappa < 3.0 * 7.4
+
+
 # --------------------------------------------------------------------------- stroke
 def test_stroke_by_leg_sensing() -> None:
     body = {"camera_height": 0.4, "foot_length": 0.7, "leg_sensing": True,

@@ -201,6 +201,10 @@ def _climb(rec: Recorder, seat_r: SeatReading, *, u0: float, te: float, rise: fl
                 return np.asarray(ts), np.asarray(ys), t0, first
 
 
+#: The two lift ramps' ``g/d`` disagreeing by more than this factor: the larger is kept.
+RAMP_DISAGREEMENT = 3.0
+
+
 def lift(rec: Recorder, seat_r: SeatReading, *, u_start: float, doubling: float, rise: float,
          max_time: float = 15.0, lag_guess: float = 0.1) -> LiftEstimate:
     """Phase "lift": raise the force exponentially until the body lifts (seen by vision).
@@ -208,7 +212,9 @@ def lift(rec: Recorder, seat_r: SeatReading, *, u_start: float, doubling: float,
     A fast ramp (doubling time ``doubling``) until the body has risen ``rise``
     (multiples of ``d``) gives ``kappa = g/d`` and a first lift-off time (:func:`ramp_fit`);
     the legs then switch off, the body is re-seated, and a slow ramp from 3/4 of that
-    hover command gives the hover command precisely (its own lift-off fit). Every ramp
+    hover command gives the hover command precisely (its own lift-off fit). When the two
+    ramps' ``g/d`` disagree by more than ``RAMP_DISAGREEMENT`` the larger is kept
+    (a loop tuned on too large a ``g/d`` is too soft, not unstable). Every ramp
     stops after ``max_time`` (an :class:`Abort` ``"no lift"``).
 
     Examples
@@ -250,6 +256,12 @@ def lift(rec: Recorder, seat_r: SeatReading, *, u_start: float, doubling: float,
         k2, t_h2, _, _ = ramp_fit(ts2[keep], ys2[keep], te2, t1, t_lo=t1)
         if k2 > 0 and math.isfinite(k2):
             hover = 0.75 * hover * math.exp((t_h2 - t1) / te2) / (1.0 + lag_guess / te2)
+            if max(kappa / k2, k2 / kappa) > RAMP_DISAGREEMENT:
+                # a few pixel rows and a compliant seat leave the fast ramp's fit
+                # ambiguous (measured: g/d 47x too small at 100 px, a loop that much too
+                # stiff threw the body out of view): keep the larger g/d, whose error
+                # detunes the loop toward less gain
+                kappa = max(kappa, k2)
     rec.end()
     return LiftEstimate(t_lift=t_h, hover=hover, kappa=kappa, distance=hover / kappa,
                         t_detect=first if first is not None else t_h, seat_rise=seat_rise)
