@@ -547,7 +547,7 @@ def test_a_preload_that_lifts_the_body_is_a_model_mismatch() -> None:
     assert res.plan is None and res.u[-1] == 0.0
 
 
-def test_a_preload_lift_after_the_first_hop_widens_g_b() -> None:
+def test_a_slow_preload_lift_is_a_finding() -> None:
     from evrctl.tasks.jump_phases.launch import PRELOAD_RISE_LIMIT, _preload_finding
 
     S = 0.1
@@ -559,6 +559,21 @@ def test_a_preload_lift_after_the_first_hop_widens_g_b() -> None:
     assert f is not None and f.kind == "model_mismatch" and "30 % of the stroke" in f.message
     assert _preload_finding([replace(hop, preload_rise=math.nan)], S) is None
     assert lifted.to_dict()["preload_rise"] == pytest.approx(0.03)
+    # a hop that loses the body after a lifting pre-load still says why
+    from evrctl.tasks.jump_phases.launch import _HopUnseen, _lift_noted
+
+    with pytest.raises(jp.Abort) as lost:
+        with _lift_noted(2 * PRELOAD_RISE_LIMIT * S, S):
+            raise jp.Abort("lost", "no usable frame")
+    assert [f.kind for f in lost.value.findings] == ["model_mismatch"]
+    with pytest.raises(jp.Abort) as quiet:
+        with _lift_noted(0.5 * PRELOAD_RISE_LIMIT * S, S):
+            raise jp.Abort("lost", "no usable frame")
+    assert quiet.value.findings == []
+    with pytest.raises(_HopUnseen) as unseen:  # noted by the caller (calibrate)
+        with _lift_noted(2 * PRELOAD_RISE_LIMIT * S, S):
+            raise _HopUnseen("too few frames", 2 * PRELOAD_RISE_LIMIT * S)
+    assert unseen.value.findings == [] and unseen.value.preload_rise > PRELOAD_RISE_LIMIT * S
 
 
 def test_the_extension_bump_sees_the_shift_where_the_static_reading_cannot() -> None:

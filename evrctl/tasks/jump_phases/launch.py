@@ -26,6 +26,8 @@ Aiming the camera at the line at first contact gives the flight time
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -351,22 +353,41 @@ def _seated_push(rec: Recorder, plan: JumpPlan, bias: float, kappa: float,
     Returns ``t_T`` and the reading's rise during the pre-load (``d``; NaN when too few
     frames were seen). At 0.98 of the identified weight a body whose ``g/b`` was
     identified too large by more than 2 % floats off its seat: with ``refuse_lift`` (no
-    hop has calibrated the push yet) a rise above :data:`PRELOAD_RISE_LIMIT` of the
-    stroke raises :class:`_PreloadLifted` before the push (a push planned on that model
-    can throw the body far out of view).
+    hop has calibrated the push yet) a first pre-load lasts long enough for a ``g/b``
+    4 % too large to lift the body by twice ``PRELOAD_RISE_LIMIT`` of the stroke (at
+    most ``MAX_PRELOAD_CHECK`` s; the larger rise is returned, which the caller turns
+    into a finding: the hops still calibrate the push, measured: 9 of 11 such runs
+    land within 2.2 %), and a rise above that limit within the pre-load before the push (a
+    ``g/b`` grossly too large) raises :class:`_PreloadLifted` (a push planned on that
+    model threw the body out of view or 87 % short). The push itself always follows a
+    seat and a pre-load of ``settle`` s, as the launch does: the hop calibrates the
+    launch only when both start alike (measured: a 3 s pre-load before the hop alone
+    moved one foreign body's landing from -0.35 to +11.9 %).
     """
     S = stroke.stroke
     t_fall = math.sqrt(S / kappa)  # the stroke's free-fall time scale (s)
-    seat(rec, 0.8 * bias, phi_b=stroke.phi_bottom, tol=0.02 * S,
-         still=max(0.4, 1.8 * t_fall), max_time=2.0 + 4.0 * t_fall)
-    _, p_seat = rec.frames_between(rec.t - 0.25, rec.t)
-    rec.hold(0.98 * bias, settle)
-    _, p_load = rec.frames_between(rec.t - min(0.25, 0.5 * settle), rec.t)
-    rise = float(np.median(p_load) - np.median(p_seat)) \
-        if p_seat.size >= 3 and p_load.size >= 3 else math.nan
+
+    def seated_then_loaded(duration: float) -> float:
+        seat(rec, 0.8 * bias, phi_b=stroke.phi_bottom, tol=0.02 * S,
+             still=max(0.4, 1.8 * t_fall), max_time=2.0 + 4.0 * t_fall)
+        _, p_seat = rec.frames_between(rec.t - 0.25, rec.t)
+        rec.hold(0.98 * bias, duration)
+        _, p_load = rec.frames_between(rec.t - min(0.25, 0.5 * duration), rec.t)
+        return float(np.median(p_load) - np.median(p_seat)) \
+            if p_seat.size >= 3 and p_load.size >= 3 else math.nan
+
+    slow = math.nan
+    if refuse_lift:
+        # long enough for a g/b 4 % too large to rise twice the limit (slow at weak
+        # gravity); then seated again, so that the push starts as the launch's will
+        t_check = min(MAX_PRELOAD_CHECK,
+                      math.sqrt(4.0 * PRELOAD_RISE_LIMIT * S / (0.02 * kappa)))
+        if t_check > settle:
+            slow = seated_then_loaded(t_check)
+    rise = seated_then_loaded(settle)
     if refuse_lift and rise > PRELOAD_RISE_LIMIT * S:
         raise _PreloadLifted(rise, S)
-    return _push(rec, plan, bias, HOLD_FRACTION * bias), rise
+    return _push(rec, plan, bias, HOLD_FRACTION * bias), max(rise, slow)
 
 
 class _PreloadLifted(Abort):
@@ -379,11 +400,27 @@ class _PreloadLifted(Abort):
             f"identified g/b is too large by at least 2 %, so no push is planned on it"))
 
 
-class _HopUnseen(Abort):
-    """Too few frames of a test hop's flight (the line left the image): status "lost"."""
+@contextmanager
+def _lift_noted(rise: float, S: float) -> Iterator[None]:
+    """An :class:`Abort` after a pre-load that lifted the body carries that finding."""
+    try:
+        yield
+    except Abort as a:
+        f = _preload_finding([_rise_only(rise)], S)
+        if f is not None and not isinstance(a, _HopUnseen):  # the caller notes those
+            a.findings.append(f)
+        raise
 
-    def __init__(self, message: str) -> None:
+
+class _HopUnseen(Abort):
+    """Too few frames of a test hop's flight (the line left the image): status "lost".
+
+    ``preload_rise``: the hop's pre-load rise (``d``), for the caller's check.
+    """
+
+    def __init__(self, message: str, preload_rise: float = math.nan) -> None:
         super().__init__("lost", message)
+        self.preload_rise = preload_rise
 
 
 def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: float,
@@ -404,61 +441,62 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
     phi_b = stroke.phi_bottom
     hold = HOLD_FRACTION * bias
     t_T, rise = _seated_push(rec, plan, bias, kappa, stroke, settle, refuse_lift)
-    v_pred = v_plan / (bias / kappa)  # embodied speed -> multiples of d per s
-    t_fl = min(max(2.0 * v_pred / kappa, 0.1), 10.0)
-    # watch the first part of the flight: half the predicted flight time, and at least
-    # eight usable frames unless the hop has landed (bounded: the identification that
-    # predicted it may be wrong)
-    airborne = False
-    while rec.t < t_T + 10.0:
-        obs = rec.to_frame(hold)
-        airborne = airborne or not obs.contact
-        n = rec.frames_between(t_T + 0.03, rec.t)[0].size
-        if (rec.t >= t_T + 0.5 * t_fl and n >= 8) or (airborne and obs.contact):
-            break
-    t, p = rec.frames_between(t_T + 0.03, rec.t)
-    if t.size < 4:
-        raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)")
-    a0, a1, c, _, _ = fit_flight(t, p - phi_b, t_T)
-    if not (c > 0 and a1 > 0):
-        c, a1 = kappa, max(v_pred, 1e-3)
-    t_land = t_T + min(2.0 * a1 / c, 2.0 * max(t_fl, rec.t - t_T))
-    rec.hold(hold, max(t_land - 0.08 - rec.t, 0.0))
-    t, p = rec.frames_between(t_T + 0.03, t_land - 0.08)
-    keep = (p - phi_b) > a0 + 0.25 * S
-    t, p = t[keep], p[keep]
-    if t.size < 6:
-        raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)")
-    a0, a1, c, rms, c_std = fit_flight(t, p - phi_b, t_T, quantization)
-    if not (c > 0 and a1 > 0):
-        raise Abort("error", f"test hop not understood (g/d={c:.4g}, v={a1:.4g})")
-    a0, a1, c, c_std = _shared_curvature(t - t_T, p - phi_b, (a0, a1, c, c_std), prior)
-    # first foot contact (stepped at the plant rate near the predicted landing): the
-    # camera height then, from the parabola, is the landing posture's height
-    t_end = t_land + 0.3
-    e_land = math.nan
-    # the watch began at the first fit's landing time; when the refined parabola lands
-    # before it, the first touch may have come (and bounced off) unseen: the height of a
-    # later touch is not the landing posture's (measured: legs half compressed, 0.07 d
-    # against 0.19 d, and the launch landed 4.4 % short)
-    late = rec.t > t_T + 2.0 * a1 / c - LANDING_WATCH_MARGIN
-    first = True
-    while rec.t < t_end:
-        if rec.step(hold).contact:
-            # in contact at the first step: it landed before the watch began (the
-            # landing time was predicted late), so its height is not known
-            if not (first or late):
-                s_c = rec.t - 0.5 * rec.dt - t_T
-                e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c
-            break
-        first = False
-    e_use = e_land if 0.2 * S <= e_land <= 2.0 * S else S
-    v_need, _ = needed_speed(c, a0, e_use, theta, axis_height)
-    # land, come to rest, pre-load again (seated: a bounce would float under it)
-    _reseat(rec, stroke, bias, kappa)
-    return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
-                          gravity=c, rms=rms, n_frames=int(t.size), speed_needed=v_need,
-                          landing_height=e_land, gravity_std=c_std, preload_rise=rise)
+    with _lift_noted(rise, S):  # a body lost after a lifting pre-load: say so
+        v_pred = v_plan / (bias / kappa)  # embodied speed -> multiples of d per s
+        t_fl = min(max(2.0 * v_pred / kappa, 0.1), 10.0)
+        # watch the first part of the flight: half the predicted flight time, and at least
+        # eight usable frames unless the hop has landed (bounded: the identification that
+        # predicted it may be wrong)
+        airborne = False
+        while rec.t < t_T + 10.0:
+            obs = rec.to_frame(hold)
+            airborne = airborne or not obs.contact
+            n = rec.frames_between(t_T + 0.03, rec.t)[0].size
+            if (rec.t >= t_T + 0.5 * t_fl and n >= 8) or (airborne and obs.contact):
+                break
+        t, p = rec.frames_between(t_T + 0.03, rec.t)
+        if t.size < 4:
+            raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)", rise)
+        a0, a1, c, _, _ = fit_flight(t, p - phi_b, t_T)
+        if not (c > 0 and a1 > 0):
+            c, a1 = kappa, max(v_pred, 1e-3)
+        t_land = t_T + min(2.0 * a1 / c, 2.0 * max(t_fl, rec.t - t_T))
+        rec.hold(hold, max(t_land - 0.08 - rec.t, 0.0))
+        t, p = rec.frames_between(t_T + 0.03, t_land - 0.08)
+        keep = (p - phi_b) > a0 + 0.25 * S
+        t, p = t[keep], p[keep]
+        if t.size < 6:
+            raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)", rise)
+        a0, a1, c, rms, c_std = fit_flight(t, p - phi_b, t_T, quantization)
+        if not (c > 0 and a1 > 0):
+            raise Abort("error", f"test hop not understood (g/d={c:.4g}, v={a1:.4g})")
+        a0, a1, c, c_std = _shared_curvature(t - t_T, p - phi_b, (a0, a1, c, c_std), prior)
+        # first foot contact (stepped at the plant rate near the predicted landing): the
+        # camera height then, from the parabola, is the landing posture's height
+        t_end = t_land + 0.3
+        e_land = math.nan
+        # the watch began at the first fit's landing time; when the refined parabola lands
+        # before it, the first touch may have come (and bounced off) unseen: the height of a
+        # later touch is not the landing posture's (measured: legs half compressed, 0.07 d
+        # against 0.19 d, and the launch landed 4.4 % short)
+        late = rec.t > t_T + 2.0 * a1 / c - LANDING_WATCH_MARGIN
+        first = True
+        while rec.t < t_end:
+            if rec.step(hold).contact:
+                # in contact at the first step: it landed before the watch began (the
+                # landing time was predicted late), so its height is not known
+                if not (first or late):
+                    s_c = rec.t - 0.5 * rec.dt - t_T
+                    e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c
+                break
+            first = False
+        e_use = e_land if 0.2 * S <= e_land <= 2.0 * S else S
+        v_need, _ = needed_speed(c, a0, e_use, theta, axis_height)
+        # land, come to rest, pre-load again (seated: a bounce would float under it)
+        _reseat(rec, stroke, bias, kappa)
+        return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
+                              gravity=c, rms=rms, n_frames=int(t.size), speed_needed=v_need,
+                              landing_height=e_land, gravity_std=c_std, preload_rise=rise)
 
 
 def _shared_curvature(s: FloatArray, y: FloatArray, fit: tuple[float, float, float, float],
@@ -502,6 +540,8 @@ def _prior(done: list[HopMeasurement]) -> tuple[float, float] | None:
 #: (a soft seat's compliance gives about 2 % of the stroke; measured on the hidden
 #: configuration: 20-83 % of the stroke where ``g/b`` was 3.9-15 % too large).
 PRELOAD_RISE_LIMIT = 0.15
+#: Longest check pre-load (s) before the first test hop.
+MAX_PRELOAD_CHECK = 4.0
 #: Relative 1-sigma given to ``g/b`` when the pre-load lifted the body (it is too large by
 #: at least the 2 % below hover the pre-load is set at).
 PRELOAD_G_SHARE = 0.03
@@ -584,7 +624,7 @@ def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: 
             break
     _reseat(rec, stroke, bias, kappa)
     if not (math.isfinite(t_off) and math.isfinite(t_on)):
-        raise _HopUnseen("no flight was timed by the contact flag")
+        raise _HopUnseen("no flight was timed by the contact flag", rise)
     v_to = 0.5 * kappa * (t_on - t_off)
     s_to = t_off - t_T
     a1 = v_to + kappa * s_to
@@ -669,9 +709,11 @@ def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
           quantization: object) -> tuple[float, bool]:
     """Up to ``hops`` test hops, each correcting the planned speed; appends to ``done`` and
     ``findings``. Returns the corrected planned speed and whether a pre-load lifted the
-    body (:func:`_preload_finding`). Before the first hop such a lift raises
-    :class:`_PreloadLifted` (no push is planned on a model the seat contradicts); after
-    it the hops go on, their push calibrated by the first."""
+    body (:func:`_preload_finding`: a ``model_mismatch``, the hops go on and calibrate
+    the push). Before the first hop a lift within the pre-load that precedes the push
+    raises :class:`_PreloadLifted` (``g/b`` grossly too large: no push is planned on
+    it)."""
+    lifted = False
     for _ in range(hops):
         try:
             h = test_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan, kappa, stroke,
@@ -682,6 +724,11 @@ def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
             # the hop flew the line out of the image: land and re-seat; then launch
             # from the earlier hops, or from a hop timed by the contact flag, or from
             # the identification alone, saying so
+            f = None if lifted else _preload_finding([_rise_only(lost.preload_rise)],
+                                                     stroke.stroke)
+            if f is not None:  # noted before the re-seat, which may lose the body
+                findings.append(f)
+                lifted = True
             _reseat(rec, stroke, g_e, kappa)
             basis = "the earlier hops"
             if not done:
@@ -698,14 +745,21 @@ def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
                                     f"during the test hop; the launch uses {basis}"))
             break
         done.append(h)
+        f = None if lifted else _preload_finding([h], stroke.stroke)
+        if f is not None:  # noted at once: a later hop may lose the body
+            findings.append(f)
+            lifted = True
         v_plan *= h.correction
         # hop again when far off, or when the corrected launch needs a shorter push
         if not planner.fit_stroke(v_plan, g_e) and abs(h.correction - 1.0) <= 0.08:
             break
-    f = _preload_finding(done, stroke.stroke)
-    if f is not None:
-        findings.append(f)
-    return v_plan, f is not None
+    return v_plan, lifted
+
+
+def _rise_only(rise: float) -> HopMeasurement:
+    """A placeholder hop that carries only a pre-load rise (for :func:`_preload_finding`)."""
+    return HopMeasurement(math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, 0,
+                          math.nan, preload_rise=rise)
 
 
 def _preload_finding(hops: list[HopMeasurement], S: float) -> Finding | None:
@@ -716,7 +770,7 @@ def _preload_finding(hops: list[HopMeasurement], S: float) -> Finding | None:
     r = max(rises)
     return Finding("model_mismatch", f"the pre-load at 0.98 of the identified weight lifted "
                    f"the seated body by {r:.3g} d ({100 * r / S:.0f} % of the stroke) before "
-                   f"a later test hop: the identified g/b is too large by at least 2 % (its "
+                   f"a test hop: the identified g/b is too large by at least 2 % (its "
                    f"1-sigma is widened to {100 * PRELOAD_G_SHARE:.0f} %)")
 
 
