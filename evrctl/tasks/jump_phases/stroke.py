@@ -194,16 +194,15 @@ def recheck_stroke(rec: Recorder, ctl: Tracker, stroke: StrokeMeasurement, *,
 
     Only a stroke found by vision is re-checked (leg sensing and the visible range do not
     depend on the loop), and only on an identification that raised no finding (the
-    caller's decision: a wrong scale presses the body off its feet at the top). The climb
-    is the same as :func:`find_stroke`'s, from the present reading, bounded by the time
-    to climb five of the first strokes and 0.1 ``d`` (a stall can read a third of the
-    stroke) and by ``max_time``; with leg sensing it also ends
-    where the legs do (method ``"legs"``). A top higher by more than
-    ``RECHECK_MARGIN`` of the stroke replaces the first (method
-    ``"vision, re-checked"``); otherwise, or when the line leaves the image, the contact
-    flag stays down longer than ``OFF_FEET_TIME`` (the body was pressed off its
-    feet) or no top is seen, the first measurement stands.
-    The body is left at the mid-stroke of the result.
+    caller's decision: a wrong scale presses the body off its feet at the top). The
+    climb is the same as :func:`find_stroke`'s, from the present reading, bounded by
+    the time to climb five of the first strokes and 0.1 ``d`` (a stall can read a third
+    of the stroke) and by ``max_time``; with leg sensing it also ends where the legs do
+    (method ``"legs"``). A top higher by more than ``RECHECK_MARGIN`` of the stroke
+    replaces the first (method ``"vision, re-checked"``). The first measurement stands
+    otherwise, and when the line leaves the image, when the contact flag stays down
+    longer than ``OFF_FEET_TIME`` (the body was pressed off its feet) or when no top is
+    seen. The body is left at the mid-stroke of the result.
 
     Examples
     --------
