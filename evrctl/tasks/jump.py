@@ -540,8 +540,8 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     est = ident.estimate
     d_e, g_e = float(est.distance), float(est.g_over_b)
     tau_e = float(est.tau) if est.tau is not None else 0.1
-    ctl.retune(d_e, g_e, tau_e, ctl.omega)
     if not ident.findings:  # a scale the loop can trust
+        ctl.retune(d_e, g_e, tau_e, ctl.omega)
         st.stroke = stroke = recheck_stroke(rec, ctl, stroke, climb_speed=o.v_c)
     descend(rec, ctl, est, stroke, speed=o.v_c, pre_load=0.98)
     settle = max(0.6, 5.0 * tau_e)

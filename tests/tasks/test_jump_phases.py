@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from evrctl.exceptions import ArgumentTypeError, PlantError
+from evrctl.exceptions import ArgumentError, ArgumentTypeError, PlantError
 from evrctl.hardware.base import Observation
 from evrctl.hardware.mujoco_jumper import MujocoJumper, foreign_body
 from evrctl.tasks import jump_phases as jp
@@ -156,6 +156,9 @@ def test_a_stalled_climb_is_found_by_the_identified_loop() -> None:
         assert again.stroke == st.stroke
         legs = jp.StrokeMeasurement(st.phi_bottom, 0.1, 0.1, "legs")
         assert jp.recheck_stroke(rec, ctl, legs, climb_speed=0.12) is legs
+        for bad in (0.0, -0.1, math.nan):  # a climb that never rises: a typed error
+            with pytest.raises(ArgumentError, match="climb_speed"):
+                jp.recheck_stroke(rec, ctl, st, climb_speed=bad)
 
 
 # ------------------------------------------------------------------- launch geometry
@@ -547,33 +550,23 @@ def test_a_preload_that_lifts_the_body_is_a_model_mismatch() -> None:
     assert res.plan is None and res.u[-1] == 0.0
 
 
-def test_a_slow_preload_lift_is_a_finding() -> None:
-    from evrctl.tasks.jump_phases.launch import PRELOAD_RISE_LIMIT, _preload_finding
+def test_a_slow_preload_lift_is_a_finding_even_when_the_body_is_lost_later() -> None:
+    # the hidden configuration at 4.6 m: g/b 3.9 % too large with a 1-sigma of 0.2 %
+    # (and the distance 6x off). The settle-long pre-load cannot show that at 1.62 m/s^2;
+    # the longer check before the first hop lifts the body by 0.03 d, a finding made at
+    # once. A later hop then throws the body out of view (status lost): the result still
+    # says why, and the hop did not refine the distance
+    from evrctl.tasks.jump_phases.launch import PRELOAD_RISE_LIMIT, _is_lift
 
-    S = 0.1
-    hop = jp.HopMeasurement(33.0, 1.0, 2.1, 0.13, 3.27, 0.002, 60, 2.2, 0.16, 0.003,
-                            preload_rise=0.002)
-    assert _preload_finding([hop], S) is None  # a soft seat's compliance
-    lifted = replace(hop, preload_rise=2 * PRELOAD_RISE_LIMIT * S)
-    f = _preload_finding([hop, lifted], S)
-    assert f is not None and f.kind == "model_mismatch" and "30 % of the stroke" in f.message
-    assert _preload_finding([replace(hop, preload_rise=math.nan)], S) is None
-    assert lifted.to_dict()["preload_rise"] == pytest.approx(0.03)
-    # a hop that loses the body after a lifting pre-load still says why
-    from evrctl.tasks.jump_phases.launch import _HopUnseen, _lift_noted
-
-    with pytest.raises(jp.Abort) as lost:
-        with _lift_noted(2 * PRELOAD_RISE_LIMIT * S, S):
-            raise jp.Abort("lost", "no usable frame")
-    assert [f.kind for f in lost.value.findings] == ["model_mismatch"]
-    with pytest.raises(jp.Abort) as quiet:
-        with _lift_noted(0.5 * PRELOAD_RISE_LIMIT * S, S):
-            raise jp.Abort("lost", "no usable frame")
-    assert quiet.value.findings == []
-    with pytest.raises(_HopUnseen) as unseen:  # noted by the caller (calibrate)
-        with _lift_noted(2 * PRELOAD_RISE_LIMIT * S, S):
-            raise _HopUnseen("too few frames", 2 * PRELOAD_RISE_LIMIT * S)
-    assert unseen.value.findings == [] and unseen.value.preload_rise > PRELOAD_RISE_LIMIT * S
+    with MujocoJumper(distance=4.596098864133701, tau=0.15079958647617858, resolution=200,
+                      gravity=1.62, gain=1.756379361631039, render="projected",
+                      quantization_offset=0.10284890524111634, seed=2) as plant:
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=2))
+    lifts = [f for f in res.findings if _is_lift(f)]
+    assert len(lifts) == 1 and lifts[0].kind == "model_mismatch", res.findings
+    assert res.status == "lost" and res.u[-1] == 0.0
+    pct = float(lifts[0].message.split("(")[1].split(" %")[0])  # "... (25 % of the stroke)"
+    assert pct > 100 * PRELOAD_RISE_LIMIT
 
 
 def test_the_extension_bump_sees_the_shift_where_the_static_reading_cannot() -> None:

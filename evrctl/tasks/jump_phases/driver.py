@@ -16,13 +16,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from evrctl.exceptions import EvrError, PlantError
 from evrctl.hardware.base import JumpingPlant, Observation
+
+if TYPE_CHECKING:
+    from evrctl.tasks.jump_phases.identify import Finding
 
 __all__ = ["Abort", "Progress", "Recorder"]
 
@@ -50,7 +53,7 @@ class Abort(EvrError):
         super().__init__(message)
         self.status = status
         self.message = message
-        self.findings: list[Any] = []
+        self.findings: list[Finding] = []
 
 
 @dataclass

@@ -26,8 +26,6 @@ Aiming the camera at the line at first contact gives the flight time
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -346,8 +344,8 @@ def _push(rec: Recorder, plan: JumpPlan, bias: float, hold: float) -> float:
 
 
 def _seated_push(rec: Recorder, plan: JumpPlan, bias: float, kappa: float,
-                 stroke: StrokeMeasurement, settle: float,
-                 refuse_lift: bool = True) -> tuple[float, float]:
+                 stroke: StrokeMeasurement, settle: float, refuse_lift: bool = True,
+                 findings: list[Finding] | None = None) -> tuple[float, float]:
     """Seat (bounded by the stroke's free-fall time scale), pre-load, push.
 
     Returns ``t_T`` and the reading's rise during the pre-load (``d``; NaN when too few
@@ -355,11 +353,12 @@ def _seated_push(rec: Recorder, plan: JumpPlan, bias: float, kappa: float,
     identified too large by more than 2 % floats off its seat: with ``refuse_lift`` (no
     hop has calibrated the push yet) a first pre-load lasts long enough for a ``g/b``
     4 % too large to lift the body by twice ``PRELOAD_RISE_LIMIT`` of the stroke (at
-    most ``MAX_PRELOAD_CHECK`` s; the larger rise is returned, which the caller turns
-    into a finding: the hops still calibrate the push, measured: 9 of 11 such runs
-    land within 2.2 %), and a rise above that limit within the pre-load before the push (a
-    ``g/b`` grossly too large) raises :class:`_PreloadLifted` (a push planned on that
-    model threw the body out of view or 87 % short). The push itself always follows a
+    most ``MAX_PRELOAD_CHECK`` s). A rise above that limit is a ``model_mismatch``
+    appended to ``findings`` at once (once: a later step may lose the body; the hops
+    still calibrate the push, measured: 9 of 11 such runs land within 2.2 %); within the
+    pre-load right before the push (a ``g/b`` grossly too large) it raises
+    :class:`_PreloadLifted` instead (a push planned on that model threw the body out of
+    view or 87 % short). The larger rise is returned. The push itself always follows a
     seat and a pre-load of ``settle`` s, as the launch does: the hop calibrates the
     launch only when both start alike (measured: a 3 s pre-load before the hop alone
     moved one foreign body's landing from -0.35 to +11.9 %).
@@ -387,116 +386,116 @@ def _seated_push(rec: Recorder, plan: JumpPlan, bias: float, kappa: float,
     rise = seated_then_loaded(settle)
     if refuse_lift and rise > PRELOAD_RISE_LIMIT * S:
         raise _PreloadLifted(rise, S)
-    return _push(rec, plan, bias, HOLD_FRACTION * bias), max(rise, slow)
+    rise = max(rise, slow)
+    if findings is not None and rise > PRELOAD_RISE_LIMIT * S and \
+            not any(_is_lift(f) for f in findings):
+        findings.append(Finding("model_mismatch", f"{_lift_message(rise, S)} (its 1-sigma "
+                                f"is widened to {100 * PRELOAD_G_SHARE:.0f} %)"))
+    return _push(rec, plan, bias, HOLD_FRACTION * bias), rise
+
+
+_LIFTED = "the pre-load at 0.98 of the identified weight lifted the seated body"
+
+
+def _lift_message(rise: float, S: float) -> str:
+    return (f"{_LIFTED} by {rise:.3g} d ({100 * rise / S:.0f} % of the stroke) before a "
+            f"test hop: the identified g/b is too large by at least 2 %")
+
+
+def _is_lift(f: Finding) -> bool:
+    """The finding of a pre-load that lifted the body."""
+    return f.message.startswith(_LIFTED)
 
 
 class _PreloadLifted(Abort):
-    """The pre-load at 0.98 of the identified weight lifted the seated body."""
+    """The pre-load right before the first push lifted the seated body."""
 
     def __init__(self, rise: float, S: float) -> None:
-        super().__init__("model_mismatch", (
-            f"the pre-load at 0.98 of the identified weight lifted the seated body by "
-            f"{rise:.3g} d ({100 * rise / S:.0f} % of the stroke) before a test hop: the "
-            f"identified g/b is too large by at least 2 %, so no push is planned on it"))
-
-
-@contextmanager
-def _lift_noted(rise: float, S: float) -> Iterator[None]:
-    """An :class:`Abort` after a pre-load that lifted the body carries that finding."""
-    try:
-        yield
-    except Abort as a:
-        f = _preload_finding([_rise_only(rise)], S)
-        if f is not None and not isinstance(a, _HopUnseen):  # the caller notes those
-            a.findings.append(f)
-        raise
+        super().__init__("model_mismatch",
+                         f"{_lift_message(rise, S)}, so no push is planned on it")
 
 
 class _HopUnseen(Abort):
-    """Too few frames of a test hop's flight (the line left the image): status "lost".
+    """Too few frames of a test hop's flight (the line left the image): status "lost"."""
 
-    ``preload_rise``: the hop's pre-load rise (``d``), for the caller's check.
-    """
-
-    def __init__(self, message: str, preload_rise: float = math.nan) -> None:
+    def __init__(self, message: str) -> None:
         super().__init__("lost", message)
-        self.preload_rise = preload_rise
 
 
 def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: float,
              stroke: StrokeMeasurement, *, settle: float, theta: float,
              axis_height: float, quantization: object = None,
-             prior: tuple[float, float] | None = None,
-             refuse_lift: bool = True) -> HopMeasurement:
+             prior: tuple[float, float] | None = None, refuse_lift: bool = True,
+             findings: list[Finding] | None = None) -> HopMeasurement:
     """One vertical test hop: seat, pre-load, push, fly (legs held), fit the parabola.
 
     Every wait is bounded from ``kappa`` (the identified ``g/d``) and the stroke, with
     absolute caps; too few frames in flight raise :class:`Abort` (``"lost"``).
     ``quantization`` (the readings' quantum, or the plant's declared ``(period, rms)``)
     enters the 1-sigma of the measured ``g/d``. ``prior``: the earlier hops' ``g/d`` and
-    its 1-sigma (see :func:`_shared_curvature`). ``refuse_lift``: a pre-load that lifts
-    the body stops the hop before its push (see :func:`_seated_push`).
+    its 1-sigma (see :func:`_shared_curvature`). ``refuse_lift``, ``findings``: the
+    pre-load check of ``g/b`` (see :func:`_seated_push`).
     """
     S = stroke.stroke
     phi_b = stroke.phi_bottom
     hold = HOLD_FRACTION * bias
-    t_T, rise = _seated_push(rec, plan, bias, kappa, stroke, settle, refuse_lift)
-    with _lift_noted(rise, S):  # a body lost after a lifting pre-load: say so
-        v_pred = v_plan / (bias / kappa)  # embodied speed -> multiples of d per s
-        t_fl = min(max(2.0 * v_pred / kappa, 0.1), 10.0)
-        # watch the first part of the flight: half the predicted flight time, and at least
-        # eight usable frames unless the hop has landed (bounded: the identification that
-        # predicted it may be wrong)
-        airborne = False
-        while rec.t < t_T + 10.0:
-            obs = rec.to_frame(hold)
-            airborne = airborne or not obs.contact
-            n = rec.frames_between(t_T + 0.03, rec.t)[0].size
-            if (rec.t >= t_T + 0.5 * t_fl and n >= 8) or (airborne and obs.contact):
-                break
-        t, p = rec.frames_between(t_T + 0.03, rec.t)
-        if t.size < 4:
-            raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)", rise)
-        a0, a1, c, _, _ = fit_flight(t, p - phi_b, t_T)
-        if not (c > 0 and a1 > 0):
-            c, a1 = kappa, max(v_pred, 1e-3)
-        t_land = t_T + min(2.0 * a1 / c, 2.0 * max(t_fl, rec.t - t_T))
-        rec.hold(hold, max(t_land - 0.08 - rec.t, 0.0))
-        t, p = rec.frames_between(t_T + 0.03, t_land - 0.08)
-        keep = (p - phi_b) > a0 + 0.25 * S
-        t, p = t[keep], p[keep]
-        if t.size < 6:
-            raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)", rise)
-        a0, a1, c, rms, c_std = fit_flight(t, p - phi_b, t_T, quantization)
-        if not (c > 0 and a1 > 0):
-            raise Abort("error", f"test hop not understood (g/d={c:.4g}, v={a1:.4g})")
-        a0, a1, c, c_std = _shared_curvature(t - t_T, p - phi_b, (a0, a1, c, c_std), prior)
-        # first foot contact (stepped at the plant rate near the predicted landing): the
-        # camera height then, from the parabola, is the landing posture's height
-        t_end = t_land + 0.3
-        e_land = math.nan
-        # the watch began at the first fit's landing time; when the refined parabola lands
-        # before it, the first touch may have come (and bounced off) unseen: the height of a
-        # later touch is not the landing posture's (measured: legs half compressed, 0.07 d
-        # against 0.19 d, and the launch landed 4.4 % short)
-        late = rec.t > t_T + 2.0 * a1 / c - LANDING_WATCH_MARGIN
-        first = True
-        while rec.t < t_end:
-            if rec.step(hold).contact:
-                # in contact at the first step: it landed before the watch began (the
-                # landing time was predicted late), so its height is not known
-                if not (first or late):
-                    s_c = rec.t - 0.5 * rec.dt - t_T
-                    e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c
-                break
-            first = False
-        e_use = e_land if 0.2 * S <= e_land <= 2.0 * S else S
-        v_need, _ = needed_speed(c, a0, e_use, theta, axis_height)
-        # land, come to rest, pre-load again (seated: a bounce would float under it)
-        _reseat(rec, stroke, bias, kappa)
-        return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
-                              gravity=c, rms=rms, n_frames=int(t.size), speed_needed=v_need,
-                              landing_height=e_land, gravity_std=c_std, preload_rise=rise)
+    t_T, rise = _seated_push(rec, plan, bias, kappa, stroke, settle, refuse_lift,
+                             findings)
+    v_pred = v_plan / (bias / kappa)  # embodied speed -> multiples of d per s
+    t_fl = min(max(2.0 * v_pred / kappa, 0.1), 10.0)
+    # watch the first part of the flight: half the predicted flight time, and at least
+    # eight usable frames unless the hop has landed (bounded: the identification that
+    # predicted it may be wrong)
+    airborne = False
+    while rec.t < t_T + 10.0:
+        obs = rec.to_frame(hold)
+        airborne = airborne or not obs.contact
+        n = rec.frames_between(t_T + 0.03, rec.t)[0].size
+        if (rec.t >= t_T + 0.5 * t_fl and n >= 8) or (airborne and obs.contact):
+            break
+    t, p = rec.frames_between(t_T + 0.03, rec.t)
+    if t.size < 4:
+        raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)")
+    a0, a1, c, _, _ = fit_flight(t, p - phi_b, t_T)
+    if not (c > 0 and a1 > 0):
+        c, a1 = kappa, max(v_pred, 1e-3)
+    t_land = t_T + min(2.0 * a1 / c, 2.0 * max(t_fl, rec.t - t_T))
+    rec.hold(hold, max(t_land - 0.08 - rec.t, 0.0))
+    t, p = rec.frames_between(t_T + 0.03, t_land - 0.08)
+    keep = (p - phi_b) > a0 + 0.25 * S
+    t, p = t[keep], p[keep]
+    if t.size < 6:
+        raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)")
+    a0, a1, c, rms, c_std = fit_flight(t, p - phi_b, t_T, quantization)
+    if not (c > 0 and a1 > 0):
+        raise Abort("error", f"test hop not understood (g/d={c:.4g}, v={a1:.4g})")
+    a0, a1, c, c_std = _shared_curvature(t - t_T, p - phi_b, (a0, a1, c, c_std), prior)
+    # first foot contact (stepped at the plant rate near the predicted landing): the
+    # camera height then, from the parabola, is the landing posture's height
+    t_end = t_land + 0.3
+    e_land = math.nan
+    # the watch began at the first fit's landing time; when the refined parabola lands
+    # before it, the first touch may have come (and bounced off) unseen: the height of a
+    # later touch is not the landing posture's (measured: legs half compressed, 0.07 d
+    # against 0.19 d, and the launch landed 4.4 % short)
+    late = rec.t > t_T + 2.0 * a1 / c - LANDING_WATCH_MARGIN
+    first = True
+    while rec.t < t_end:
+        if rec.step(hold).contact:
+            # in contact at the first step: it landed before the watch began (the
+            # landing time was predicted late), so its height is not known
+            if not (first or late):
+                s_c = rec.t - 0.5 * rec.dt - t_T
+                e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c
+            break
+        first = False
+    e_use = e_land if 0.2 * S <= e_land <= 2.0 * S else S
+    v_need, _ = needed_speed(c, a0, e_use, theta, axis_height)
+    # land, come to rest, pre-load again (seated: a bounce would float under it)
+    _reseat(rec, stroke, bias, kappa)
+    return HopMeasurement(v_plan=v_plan, t_push_end=t_T, speed=a1, push_height=a0,
+                          gravity=c, rms=rms, n_frames=int(t.size), speed_needed=v_need,
+                          landing_height=e_land, gravity_std=c_std, preload_rise=rise)
 
 
 def _shared_curvature(s: FloatArray, y: FloatArray, fit: tuple[float, float, float, float],
@@ -594,7 +593,7 @@ def _check_hop(est: ImpulseEstimate, hop: HopMeasurement, *, combine: bool = Tru
 
 def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: float,
               stroke: StrokeMeasurement, *, settle: float, theta: float,
-              axis_height: float) -> HopMeasurement:
+              axis_height: float, findings: list[Finding] | None = None) -> HopMeasurement:
     """A vertical test hop timed by the contact flag, for a line that vision loses in flight.
 
     Where the line leaves the image before the top of the stroke, no frame sees the
@@ -604,11 +603,12 @@ def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: 
     ``g/d``); its parabola's speed and height at the push's end follow with the take-off
     at the stroke's top. No ``g/d`` is measured (``gravity_std`` NaN) and the landing
     posture is the take-off's. Bounded: at most ``4 v/kappa`` (0.5-10 s) of flight.
-    Raises :class:`_HopUnseen` when no clean flight was timed.
+    Raises :class:`_HopUnseen` when no clean flight was timed. ``findings``: the
+    pre-load check of ``g/b`` (see :func:`_seated_push`).
     """
     S = stroke.stroke
     hold = HOLD_FRACTION * bias
-    t_T, rise = _seated_push(rec, plan, bias, kappa, stroke, settle)
+    t_T, rise = _seated_push(rec, plan, bias, kappa, stroke, settle, findings=findings)
     v_pred = v_plan / (bias / kappa)
     t_max = rec.t + min(max(4.0 * v_pred / kappa, 0.5), 10.0)
     t_off = t_on = math.nan
@@ -624,7 +624,7 @@ def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: 
             break
     _reseat(rec, stroke, bias, kappa)
     if not (math.isfinite(t_off) and math.isfinite(t_on)):
-        raise _HopUnseen("no flight was timed by the contact flag", rise)
+        raise _HopUnseen("no flight was timed by the contact flag")
     v_to = 0.5 * kappa * (t_on - t_off)
     s_to = t_off - t_T
     a1 = v_to + kappa * s_to
@@ -671,13 +671,12 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
     done: list[HopMeasurement] = []
     findings: list[Finding] = []
     e_land, push = S, planner.stroke_e / d_e
-    lifted = False
     if enabled:
         rec.begin("test hop")
         try:
-            v_plan, lifted = _hops(rec, planner, stroke, done, findings, hops, v_plan, g_e,
-                                   kappa, settle=settle, theta=theta,
-                                   axis_height=axis_height, quantization=quantization)
+            v_plan = _hops(rec, planner, stroke, done, findings, hops, v_plan, g_e, kappa,
+                           settle=settle, theta=theta, axis_height=axis_height,
+                           quantization=quantization)
         except Abort as a:  # what was found so far reaches the result
             own = [Finding("model_mismatch", str(a))] if isinstance(a, _PreloadLifted) else []
             a.findings = [*findings, *own, *a.findings]
@@ -690,7 +689,7 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
         # the landing posture: the latest hop whose first contact was seen
         e_land = next((h.landing_height for h in reversed(done)
                        if 0.2 * S <= h.landing_height <= 2.0 * S), S)
-        if lifted:
+        if any(_is_lift(f) for f in findings):
             # g_b is too large by at least 2 %: its 1-sigma covers that, and the hop's
             # distance (g_b / kappa) inherits the error, so it refines nothing
             est = widen(est, float(est.distance), float(est.std.distance),
@@ -706,36 +705,27 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
 def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
           done: list[HopMeasurement], findings: list[Finding], hops: int, v_plan: float,
           g_e: float, kappa: float, *, settle: float, theta: float, axis_height: float,
-          quantization: object) -> tuple[float, bool]:
+          quantization: object) -> float:
     """Up to ``hops`` test hops, each correcting the planned speed; appends to ``done`` and
-    ``findings``. Returns the corrected planned speed and whether a pre-load lifted the
-    body (:func:`_preload_finding`: a ``model_mismatch``, the hops go on and calibrate
-    the push). Before the first hop a lift within the pre-load that precedes the push
-    raises :class:`_PreloadLifted` (``g/b`` grossly too large: no push is planned on
-    it)."""
-    lifted = False
+    ``findings`` (among them the pre-load check's, :func:`_seated_push`). Returns the
+    corrected planned speed."""
     for _ in range(hops):
         try:
             h = test_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan, kappa, stroke,
                          settle=settle, theta=theta, axis_height=axis_height,
                          quantization=quantization, prior=_prior(done),
-                         refuse_lift=not done)
+                         refuse_lift=not done, findings=findings)
         except _HopUnseen as lost:
             # the hop flew the line out of the image: land and re-seat; then launch
             # from the earlier hops, or from a hop timed by the contact flag, or from
             # the identification alone, saying so
-            f = None if lifted else _preload_finding([_rise_only(lost.preload_rise)],
-                                                     stroke.stroke)
-            if f is not None:  # noted before the re-seat, which may lose the body
-                findings.append(f)
-                lifted = True
             _reseat(rec, stroke, g_e, kappa)
             basis = "the earlier hops"
             if not done:
                 try:
                     done.append(timed_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan,
                                           kappa, stroke, settle=settle, theta=theta,
-                                          axis_height=axis_height))
+                                          axis_height=axis_height, findings=findings))
                     v_plan *= done[-1].correction
                     basis = ("a hop timed by the contact flag (its take-off speed from "
                              "the flight time and the identified g/d)")
@@ -745,33 +735,11 @@ def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
                                     f"during the test hop; the launch uses {basis}"))
             break
         done.append(h)
-        f = None if lifted else _preload_finding([h], stroke.stroke)
-        if f is not None:  # noted at once: a later hop may lose the body
-            findings.append(f)
-            lifted = True
         v_plan *= h.correction
         # hop again when far off, or when the corrected launch needs a shorter push
         if not planner.fit_stroke(v_plan, g_e) and abs(h.correction - 1.0) <= 0.08:
             break
-    return v_plan, lifted
-
-
-def _rise_only(rise: float) -> HopMeasurement:
-    """A placeholder hop that carries only a pre-load rise (for :func:`_preload_finding`)."""
-    return HopMeasurement(math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, 0,
-                          math.nan, preload_rise=rise)
-
-
-def _preload_finding(hops: list[HopMeasurement], S: float) -> Finding | None:
-    """A ``model_mismatch`` finding when a hop's pre-load lifted the body."""
-    rises = [h.preload_rise for h in hops if math.isfinite(h.preload_rise)]
-    if not rises or max(rises) <= PRELOAD_RISE_LIMIT * S:
-        return None
-    r = max(rises)
-    return Finding("model_mismatch", f"the pre-load at 0.98 of the identified weight lifted "
-                   f"the seated body by {r:.3g} d ({100 * r / S:.0f} % of the stroke) before "
-                   f"a test hop: the identified g/b is too large by at least 2 % (its "
-                   f"1-sigma is widened to {100 * PRELOAD_G_SHARE:.0f} %)")
+    return v_plan
 
 
 def tilt_shift(phi_b: float, phi_t: float, theta: float) -> tuple[float, float]:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evrctl._validation import check_scalar
 from evrctl.tasks.jump_phases.control import Tracker, min_jerk, track
 from evrctl.tasks.jump_phases.driver import Abort, Recorder
 from evrctl.tasks.jump_phases.lift import LiftEstimate, SeatReading
@@ -218,10 +219,11 @@ def recheck_stroke(rec: Recorder, ctl: Tracker, stroke: StrokeMeasurement, *,
     >>> st.method, abs(st.stroke - 0.5 / 3) < 0.02               # within two pixel steps
     ('vision, re-checked', True)
     """
+    v_c = check_scalar(climb_speed, "climb_speed", positive=True)
     if stroke.method != "vision":
         return stroke
     rec.begin("stroke check")
-    phi_b, v_c, S = stroke.phi_bottom, climb_speed, stroke.stroke
+    phi_b, S = stroke.phi_bottom, stroke.stroke
     y0 = rec.last_phi - phi_b if math.isfinite(rec.last_phi) else stroke.mid
     t_c = rec.t
     hist: list[tuple[float, float]] = []
