@@ -171,7 +171,8 @@ def run(cell: dict[str, Any], render: str = "projected") -> dict[str, Any]:
                tilt=(f"{res.tilt.source}:{100 * res.tilt.forward:.1f}%"
                      if getattr(res, "tilt", None) is not None else ""),
                true_shift=(100 * body.get("camera_height", 0.045) * math.sin(math.radians(20))
-                           / p["distance"]))
+                           / p["distance"]),
+               aim_std=float(res.launch.get("aim_std", math.nan)))
     for name, key, val, sd in (
             ("d", "d_embodied", est.distance if est else None, est.std.distance if est else None),
             ("g", "g_embodied", est.g_over_b if est else None, est.std.g_over_b if est else None)):
@@ -207,6 +208,16 @@ def summarise(rows: list[dict[str, Any]], family: str) -> str:
             out.append(f"|aim error| {name:<18s} n={a.size:3d}  median {100 * np.median(a):5.2f} %"
                        f"  p90 {100 * np.quantile(a, 0.9):5.2f} %  max {100 * a.max():6.2f} %"
                        f"  within {100 * lim:.0f} %: {int((a <= lim).sum())}/{a.size}")
+    aims = [(r["aim"], r.get("aim_std", math.nan)) for r in rows
+            if r.get("success") is not None and math.isfinite(r.get("aim", math.nan))]
+    az = np.array([abs(a) / s if s > 0 else math.inf for a, s in aims
+                   if not math.isnan(s)])
+    if az.size:
+        sd = np.array([s for _, s in aims if math.isfinite(s)])
+        out.append(f"predicted landing 1-sigma: median {100 * np.median(sd):.2f} % of d, "
+                   f"unknown (tilt not measured) in {int(az.size - sd.size)}; coverage |aim| "
+                   f"<= 2 sigma: {int((az <= 2).sum())}/{az.size} = "
+                   f"{100 * np.mean(az <= 2):.0f} %")
     for q in ("d", "g"):
         e = np.array([r[f"{q}_err"] for r in rows if math.isfinite(r.get(f"{q}_err", math.nan))])
         z = np.array([r[f"{q}_z"] for r in rows if math.isfinite(r.get(f"{q}_z", math.nan))])

@@ -56,6 +56,8 @@ UNITS = {
     "stroke": "multiples of the distance d to the line",
     "landing.position": "m (ground truth, camera at first foot contact)",
     "aim_error_percent": "percent of the distance (+ = long)",
+    "plan.aim_std": "fraction of the distance (the predicted landing's 1-sigma; also its "
+                    "parts plan.aim_std_*)",
     "errors_percent": "percent of the true value",
     "time": "s (plant clock)",
 }
@@ -107,6 +109,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--no-test-hop", action="store_true", help="skip the vertical test hop")
     t.add_argument("--model", choices=("first_order", "basis"), default="first_order",
                    help="actuator model of the identification")
+    t.add_argument("--aim-tolerance", type=float, default=3.0, metavar="PERCENT",
+                   help="landing tolerance (percent of the distance): a predicted landing "
+                        "2-sigma above it is a landing_uncertain finding")
     add_output_arguments(parser, json_help=(
         f"print one JSON report (schema {SCHEMA}: status, findings, model_mismatch, "
         "estimates with 1-sigma, plan, outcome.landing.{position,aim_error_percent}, "
@@ -118,7 +123,8 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
     return {"distance": args.distance, "gravity": args.gravity, "tau": args.tau, "b": args.b,
             "resolution": res, "fps": args.fps, "render": args.render, "seed": args.seed,
             "excitation_time": args.excitation_time, "frequency": args.frequency,
-            "test_hop": not args.no_test_hop, "model": args.model, "plant": args.plant}
+            "test_hop": not args.no_test_hop, "model": args.model, "plant": args.plant,
+            "aim_tolerance_percent": args.aim_tolerance}
 
 
 def _plant(args: argparse.Namespace, inputs: dict[str, Any]) -> Any:
@@ -173,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
         with plant:
             res = jump(plant, oscillation_time=args.excitation_time, frequency=args.frequency,
                        test_hop=not args.no_test_hop, model=args.model, seed=args.seed,
-                       progress=progress)
+                       aim_tolerance=args.aim_tolerance / 100.0, progress=progress)
             res = evaluate_jump(res)
     except EvrError as exc:
         return error(prog, str(exc))
@@ -256,6 +262,9 @@ def text_report(res: Any, inputs: dict[str, Any]) -> str:
                      f"{lv['v_launch']:.4f} (identification alone "
                      f"{lv['v_launch_identified']:.4f}), push stroke {lv['stroke']:.4f}, "
                      f"bias {lv['bias']:.4f}, flight {lv['flight_time']:.3f} s")
+        if "aim_std" in lv:
+            lines.append(f"predicted landing: on the line +- {100 * lv['aim_std']:.2f} % of the "
+                         f"distance (1-sigma)")
     lines.append("model mismatch: " + ("yes" if res.model_mismatch else "no"))
     for f in res.findings:
         lines.append(f"finding: {f}")

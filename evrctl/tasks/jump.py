@@ -107,8 +107,11 @@ from evrctl.hardware.base import JumpingPlant, Observation
 from evrctl.tasks._common import check_positive
 from evrctl.tasks.jump_phases import (
     HOLD_FRACTION,
+    HOP_BAND,
+    SUSPECT_HOP_BAND,
     Abort,
     AdaptiveRound,
+    Calibration,
     Finding,
     HopMeasurement,
     LaunchPlanner,
@@ -123,10 +126,12 @@ from evrctl.tasks.jump_phases import (
     descend,
     find_stroke,
     fly,
+    landing_std,
     launch,
     lift,
     measure,
     needed_speed,
+    planned_speed,
     read_seat,
     recheck_stroke,
     tilt,
@@ -282,7 +287,8 @@ class JumpResult(ResultDisplay):
         ``tilt_unobserved``: vision could not measure the tilt's camera displacement;
         ``hop_unobserved``: the line left the image during the test hop, so the launch
         uses the earlier hops, a hop timed by the contact flag, or the identification
-        alone, as the finding says).
+        alone, as the finding says; ``landing_uncertain``: the predicted landing's
+        2-sigma exceeds the ``aim_tolerance`` of :func:`jump`).
     tilt : TiltMeasurement or None
         The camera's displacement by the launch tilt.
     stroke_method : str or None
@@ -295,7 +301,12 @@ class JumpResult(ResultDisplay):
         Failures of the safe-stop sequence (zero command, legs off), each retried.
     launch : dict
         Angle (rad), planned launch speed and stroke (embodied), bias, predicted flight
-        time (s), the launch speed from the identification alone.
+        time (s), the launch speed from the identification alone, and the predicted
+        landing's 1-sigma as a fraction of the distance, ``aim_std`` (infinite when the
+        tilt's shift is not known), with its parts ``aim_std_tilt``, ``aim_std_hop``
+        (or ``aim_std_gravity`` and ``aim_std_speed`` without a hop seen by vision),
+        ``aim_std_direction``, ``aim_std_push``
+        (:func:`~evrctl.tasks.jump_phases.landing_std`).
     outcome : JumpOutcome or None
         Ground-truth evaluation (only after :func:`evaluate_jump`).
     wall_time : float
@@ -383,6 +394,11 @@ class JumpResult(ResultDisplay):
             lines.append(f"  launch: {math.degrees(lv['angle']):.1f} deg, v_launch "
                          f"{lv['v_launch']:.4f} (embodied), stroke {lv['stroke']:.4f}, bias "
                          f"{lv['bias']:.4f}, flight {lv['flight_time']:.3f} s")
+            if "aim_std" in lv:
+                parts = {k[8:]: v for k, v in lv.items() if k.startswith("aim_std_")}
+                big = max(parts, key=lambda k: parts[k]) if parts else ""
+                lines.append(f"  predicted landing: on the line +- {100 * lv['aim_std']:.2f} % "
+                             f"of d (1-sigma; largest part: {big})")
         o = self.outcome
         if o is not None:
             if o.landing_position is not None:
@@ -469,6 +485,7 @@ class _Options:
     v_c: float
     umax: float | None
     tilt_time: float
+    aim_tol: float = 0.03
 
 
 @dataclass
@@ -547,9 +564,11 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     settle = max(0.6, 5.0 * tau_e)
     planner = LaunchPlanner(est, 0.9 * stroke.stroke * d_e, o.T_push, rec.dt, o.umax)
     err = getattr(rec.plant, "measurement_error", None)
+    suspect = any(f.kind == "model_mismatch" for f in ident.findings)
     cal = calibrate(rec, planner, stroke, theta=o.theta, settle=settle, axis_height=0.0,
                     enabled=o.test_hop, quantization=err if err is not None else ident.quantum,
-                    combine=not any(f.kind == "model_mismatch" for f in ident.findings))
+                    combine=not suspect, band=SUSPECT_HOP_BAND if suspect else HOP_BAND,
+                    hops=5 if suspect else 3, affine=suspect)
     st.hops = cal.hops
     st.estimate = est = cal.estimate
     st.findings.extend(cal.findings)
@@ -563,18 +582,61 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     if f is not None:
         st.findings.append(f)
     v_need, tf = needed_speed(cal.kappa, cal.push, cal.e_land, o.theta, st.tilt.axis_height)
-    if cal.hops:  # the hop measured the speed the plan gives: scale it
-        h = cal.hops[-1]
-        v_plan = h.v_plan * v_need / h.speed
+    if cal.hops:  # the hops measured the speed the plan gives
+        v_plan = planned_speed(cal.hops, v_need, affine=suspect)
     else:
         v_plan = v_need * d_e
     plan = planner.plan(v_plan, bias)
     st.plan = plan
     st.launch.update({"v_launch": v_plan, "flight_time": tf})
+    budget = _landing_budget(cal, st.tilt, o.theta, rec.dt,
+                             any(f.kind == "model_mismatch" for f in st.findings))
+    st.launch.update({f"aim_std_{k}" if k != "total" else "aim_std": v
+                      for k, v in budget.items()})
+    sd = budget["total"]
+    if not sd <= 0.5 * o.aim_tol:  # NaN or infinite: not known either
+        big = max((k for k in budget if k != "total"), key=lambda k: budget[k], default="")
+        st.findings.append(Finding(
+            "landing_uncertain", f"the predicted landing's 1-sigma is {100 * sd:.2f} % of the "
+            f"distance (largest part: {big}): its 2-sigma exceeds the aim tolerance "
+            f"{100 * o.aim_tol:g} %"))
     launch(rec, plan, bias, HOLD_FRACTION * g_e)
     fly(rec, tf, HOLD_FRACTION * g_e)
     st.message = (f"launched at {math.degrees(o.theta):.0f} deg with v = {v_plan:.4g} "
                   f"(embodied); predicted flight {tf:.3f} s")
+
+
+def _landing_budget(cal: Calibration, tilt_m: TiltMeasurement, theta: float,
+                    dt: float, suspect: bool) -> dict[str, float]:
+    """The planned launch's landing 1-sigma (fraction of ``d``) by part
+    (:func:`~evrctl.tasks.jump_phases.landing_std`) from what the phases measured.
+
+    The last hop seen by vision gives ``g/d``, the push and the speed together (its
+    parabola's covariance); a hop timed by the contact flag gives its speed from the
+    identified ``g/d`` (the two errors move together, plus the flight time's step
+    ``dt``);
+    without a hop both rest on the identification's distance and gravity. ``suspect``:
+    a ``model_mismatch`` was found.
+    """
+    est = cal.estimate
+    d, g = float(est.distance), float(est.g_over_b)
+    d_rel, g_rel = float(est.std.distance) / d, float(est.std.g_over_b) / g
+    id_kappa = math.hypot(d_rel, g_rel)
+    h = cal.hops[-1] if cal.hops else None
+    kw: dict[str, Any]
+    if h is not None and h.source == "vision":
+        kw = {"hop": h}
+    elif h is not None:
+        t_f = h.landing_time
+        kw = {"kappa_rel": id_kappa, "speed_with_kappa": True,
+              "speed_rel": dt / t_f if t_f > 0 else math.inf}
+    else:
+        kw = {"kappa_rel": id_kappa, "speed_rel": d_rel}
+    try:
+        return landing_std(cal.kappa, cal.push, cal.e_land, theta, tilt_m.axis_height,
+                           axis_std=tilt_m.axis_height_std, suspect=suspect, **kw)
+    except Abort:
+        return {"total": math.nan}
 
 
 def jump(
@@ -595,6 +657,7 @@ def jump(
     max_dropout: float = 0.15,
     u_max: float | None = None,
     tilt_time: float = 2.0,
+    aim_tolerance: float = 0.03,
     seed: int | None = None,
     reset: bool = True,
     progress: bool | Progress | None = None,
@@ -640,6 +703,10 @@ def jump(
         Largest leg command (plant units); the plan respects it.
     tilt_time : float, default 2
         Duration of the minimum-jerk tilt (s).
+    aim_tolerance : float, default 0.03
+        Landing tolerance (fraction of the distance): when the predicted landing's
+        2-sigma (``launch["aim_std"]``) exceeds it, the result has a
+        ``landing_uncertain`` finding (the jump is still made).
     seed : int, optional
         Passed to ``plant.reset``.
     reset : bool, default True
@@ -682,7 +749,8 @@ def jump(
                  dbl=check_positive("ramp_doubling", ramp_doubling),
                  v_c=check_positive("climb_speed", climb_speed),
                  umax=None if u_max is None else check_positive("u_max", u_max),
-                 tilt_time=check_positive("tilt_time", tilt_time))
+                 tilt_time=check_positive("tilt_time", tilt_time),
+                 aim_tol=check_positive("aim_tolerance", aim_tolerance))
     drop = check_positive("max_dropout", max_dropout)
     prog, end_progress = _as_progress(progress)
     wall0 = time.perf_counter()

@@ -23,6 +23,7 @@ def test_readme_main_job(capsys: pytest.CaptureFixture[str], tmp_path: Path,
     assert code == 0, out
     assert "SUCCESS" in out and "(image render)" in out and "model mismatch: no" in out
     assert "+- 0.0000" not in out  # no estimate printed without its figures
+    assert "predicted landing: on the line +- " in out and "(1-sigma)" in out
     img = imread(tmp_path / "jump.png")
     assert img.shape[1] >= 1100  # 7.5 in at 150 dpi
 
@@ -44,7 +45,12 @@ def test_json_report(capsys: pytest.CaptureFixture[str]) -> None:
     assert all("relative_std_percent" in r for r in out["rounds"])
     assert isinstance(out["model_mismatch"], bool) and isinstance(out["findings"], list)
     assert out["units"]["aim_error_percent"].startswith("percent")
+    # the predicted landing's 1-sigma (fraction of d) and the tolerance it is held to
+    assert 0.0 < out["plan"]["aim_std"] < 0.03 and out["inputs"]["aim_tolerance_percent"] == 3.0
+    assert {k for k in out["plan"] if k.startswith("aim_std_")} >= {
+        "aim_std_tilt", "aim_std_hop", "aim_std_direction", "aim_std_push"}
     assert main(["jump", "--distance", "-1"]) == 2
+    assert main(["jump", "--render", "projected", "--aim-tolerance", "0"]) == 2
 
 
 def test_old_spellings_warn_and_convert(capsys: pytest.CaptureFixture[str]) -> None:

@@ -209,6 +209,56 @@ def test_needed_speed_lands_the_camera_on_the_line() -> None:
         jp.needed_speed(kappa, e_T, 10.0, th)  # landing above the parabola
 
 
+def test_landing_point_is_the_flight_needed_speed_plans() -> None:
+    th, kappa, e_T, e_land, ell = math.radians(20.0), 3.27, 0.15, 0.17, 0.18
+    v, _ = jp.needed_speed(kappa, e_T, e_land, th, ell)
+    assert jp.landing_point(v, kappa, e_T, e_land, th, ell) == pytest.approx(1.0, abs=1e-12)
+    # steeper by 0.25 deg: about 0.9 % short (the forward speed goes with sin theta,
+    # which the longer flight of the steeper launch only partly makes up)
+    short = jp.landing_point(v, kappa, e_T, e_land, th, ell, th - math.radians(0.25)) - 1.0
+    assert -0.012 < short < -0.006
+    assert math.isnan(jp.landing_point(0.1, kappa, e_T, 2.0, th))  # never comes down
+    b = jp.landing_std(kappa, e_T, e_land, th, ell, axis_std=0.01, kappa_rel=0.002,
+                       speed_rel=0.001)
+    assert b["tilt"] == pytest.approx(0.01 * math.sin(th))
+    assert b["direction"] == pytest.approx(abs(short) * jp.LAUNCH_DIRECTION_STD
+                                           / math.radians(0.25), rel=0.05)
+    parts = [v for k, v in b.items() if k != "total"]
+    assert b["total"] == pytest.approx(math.sqrt(sum(p * p for p in parts)))
+    assert math.isinf(jp.landing_std(kappa, e_T, e_land, th, ell, axis_std=math.inf)["total"])
+
+
+def test_landing_error_bar_of_a_quantised_hop_covers_the_plan_it_gives() -> None:
+    # a vertical hop seen at 200 px (1 % of d per row, a random row phase) plans the
+    # launch: the landing error that its parabola's errors cause (through the push, the
+    # speed, g/d and the landing height together) lies within 2 sigma of landing_std's
+    # "hop" part in >= 90 % of hops, and the 1-sigma is not many times too large
+    from evrctl.tasks.jump_phases.launch import _flight_fit
+
+    th, ell = math.radians(20.0), 0.15
+    kappa, v0, a0, e_land = 3.27, 2.2, 0.15, 0.17
+    s_c = (v0 + math.sqrt(v0 * v0 - 2.0 * kappa * (e_land - a0))) / kappa
+    t = np.arange(0.03, s_c - 0.08, 1.0 / 60.0)
+    y = a0 + v0 * t - 0.5 * kappa * t * t
+    keep = y > a0 + 0.25 * 0.17
+    rng = np.random.default_rng(7)
+    z = []
+    for _ in range(200):
+        dq = rng.uniform(-0.5, 0.5)
+        meas = (np.round(y / 0.01 + dq) - dq) * 0.01 + rng.normal(0.0, 5e-4, t.size)
+        b0, b1, c, _, c_std, cov = _flight_fit(t[keep], meas[keep], 0.0, "auto")
+        el = b0 + b1 * s_c - 0.5 * c * s_c * s_c
+        v_need, _ = jp.needed_speed(c, b0, el, th, ell)
+        err = jp.landing_point(v_need * v0 / b1, kappa, a0, e_land, th, ell) - 1.0
+        hop = jp.HopMeasurement(30.0, 0.0, b1, b0, c, 0.0, int(keep.sum()), v_need,
+                                landing_height=el, gravity_std=c_std,
+                                fit_cov=tuple(map(tuple, cov)), landing_time=s_c)
+        sd = jp.landing_std(c, b0, el, th, ell, axis_std=0.0, hop=hop)["hop"]
+        z.append(abs(err) / sd)
+    assert np.mean(np.asarray(z) <= 2.0) >= 0.9
+    assert np.median(z) > 0.2
+
+
 def test_tilt_uses_the_declared_geometry() -> None:
     body = {"camera_height": 0.5, "foot_length": 0.8}
     with MujocoJumper(**body) as plant:  # type: ignore[arg-type]
@@ -483,6 +533,9 @@ def test_foreign_jumpers_land_on_the_line(distance: float, seed: int) -> None:
         assert abs(o.aim_error) <= 0.03, (body, o.aim_error)
     assert abs(o.errors["distance"]) <= 2 * res.estimate.std.distance / res.estimate.distance \
         + 0.005  # type: ignore[union-attr]
+    # the predicted landing's 1-sigma is stated, and covers the landing (3 sigma)
+    sd = res.launch["aim_std"]
+    assert 0.0 < sd < 0.05 and abs(o.aim_error) <= 3.0 * sd, (sd, o.aim_error)
 
 
 def test_a_test_hop_that_loses_the_line_falls_back_and_says_so() -> None:
@@ -532,6 +585,43 @@ def test_a_landing_watch_that_began_late_does_not_give_the_landing_posture() -> 
     assert res.hops[0].landing_height == pytest.approx(0.19, abs=0.02)
     assert math.isnan(res.hops[1].landing_height)
     assert res.outcome is not None and abs(res.outcome.aim_error) <= 0.01  # type: ignore[arg-type]
+
+
+def test_planned_speed_is_the_secant_of_two_hops_on_the_same_push() -> None:
+    cov = ((0.0, 0.0, 0.0), (0.0, 1e-6, 0.0), (0.0, 0.0, 0.0))
+
+    def hop(v: float, speed: float, push: float = 3.0) -> jp.HopMeasurement:
+        return jp.HopMeasurement(v, 0.0, speed, 0.1, 3.0, 0.0, 40, 1.0, fit_cov=cov,
+                                 push_stroke=push)
+
+    # measured speed affine in the planned one, 0.5 + 0.02 v: the secant finds v = 25
+    # for a speed of 1.0, where scaling the last hop (v = 30, speed 1.1) gives 27.3
+    a, b = hop(40.0, 1.3), hop(30.0, 1.1)
+    prop = 30.0 / 1.1
+    assert jp.planned_speed([a, b], 1.0, affine=True) == pytest.approx(25.0)
+    assert jp.planned_speed([a, b], 1.0) == pytest.approx(prop)  # a model not contradicted
+    assert jp.planned_speed([b], 1.0, affine=True) == pytest.approx(prop)
+    # another push, planned speeds too close, speeds within 5 sigma, or a slope far from
+    # the last hop's speed per planned speed: scaled through the last hop
+    for other in (hop(40.0, 1.3, 4.0), hop(30.3, 1.2), hop(40.0, 1.1005), hop(31.0, 1.106)):
+        assert jp.planned_speed([other, b], 1.0, affine=True) == pytest.approx(prop), other
+
+
+def test_a_contradicted_model_hops_until_the_push_is_calibrated() -> None:
+    # hidden configuration (3.71 m/s^2, gain 1.63, lag 0.196 s, 5 m): the identification
+    # is contradicted (distance 600 % off), so the push is shaped on a wrong actuator
+    # model and its speed is far from proportional to the planned one. Three hops
+    # shortened the push each time and the launch, scaled from the last and on a push
+    # shortened once more that no hop had measured, landed 13.2 % long; now the hops go
+    # on until the correction is within 2 % and the launch keeps a measured push
+    with MujocoJumper(distance=5.009402893591539, tau=0.1961765079891735, resolution=200,
+                      gravity=3.71, gain=1.6330651361461463, render="projected",
+                      quantization_offset=0.07875850332350254, seed=1) as plant:
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=1))
+    assert res.model_mismatch and res.status == "landed", (res.status, res.message)
+    assert len(res.hops) > 3 and abs(res.hops[-1].correction - 1.0) <= jp.SUSPECT_HOP_BAND
+    assert res.launch["stroke"] == res.hops[-1].push_stroke
+    assert abs(res.outcome.aim_error) <= 0.05  # type: ignore[union-attr,arg-type]
 
 
 def test_a_preload_that_lifts_the_body_is_a_model_mismatch() -> None:

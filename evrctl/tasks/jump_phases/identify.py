@@ -59,7 +59,8 @@ class Finding:
     ``kind`` is ``"model_mismatch"`` (data that contradict the model: rounds, halves
     or the test hop disagreeing beyond their 1-sigma), ``"beyond_range"`` (the gap is
     far outside what the oscillation can measure), ``"tilt_unobserved"`` (vision could
-    not measure the tilt's camera displacement) or ``"hop_unobserved"``.
+    not measure the tilt's camera displacement), ``"hop_unobserved"`` or
+    ``"landing_uncertain"`` (the predicted landing's 2-sigma exceeds the aim tolerance).
 
     Examples
     --------
