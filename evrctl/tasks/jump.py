@@ -107,8 +107,6 @@ from evrctl.hardware.base import JumpingPlant, Observation
 from evrctl.tasks._common import check_positive
 from evrctl.tasks.jump_phases import (
     HOLD_FRACTION,
-    HOP_BAND,
-    SUSPECT_HOP_BAND,
     Abort,
     AdaptiveRound,
     Calibration,
@@ -305,7 +303,8 @@ class JumpResult(ResultDisplay):
         landing's 1-sigma as a fraction of the distance, ``aim_std`` (infinite when the
         tilt's shift is not known), with its parts ``aim_std_tilt``, ``aim_std_hop``
         (or ``aim_std_gravity`` and ``aim_std_speed`` without a hop seen by vision),
-        ``aim_std_direction``, ``aim_std_push``
+        ``aim_std_direction``, ``aim_std_push`` (and ``aim_std_scaling`` for a push
+        planned on the secant of two hops)
         (:func:`~evrctl.tasks.jump_phases.landing_std`).
     outcome : JumpOutcome or None
         Ground-truth evaluation (only after :func:`evaluate_jump`).
@@ -567,8 +566,7 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     suspect = any(f.kind == "model_mismatch" for f in ident.findings)
     cal = calibrate(rec, planner, stroke, theta=o.theta, settle=settle, axis_height=0.0,
                     enabled=o.test_hop, quantization=err if err is not None else ident.quantum,
-                    combine=not suspect, band=SUSPECT_HOP_BAND if suspect else HOP_BAND,
-                    hops=5 if suspect else 3, affine=suspect)
+                    combine=not suspect, suspect=suspect)
     st.hops = cal.hops
     st.estimate = est = cal.estimate
     st.findings.extend(cal.findings)
@@ -582,15 +580,17 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     if f is not None:
         st.findings.append(f)
     v_need, tf = needed_speed(cal.kappa, cal.push, cal.e_land, o.theta, st.tilt.axis_height)
+    scaling = 0.0
     if cal.hops:  # the hops measured the speed the plan gives
-        v_plan = planned_speed(cal.hops, v_need, affine=suspect)
+        v_plan = planned_speed(cal.hops, v_need, affine=cal.suspect)
+        scaling = v_plan / planned_speed(cal.hops, v_need) - 1.0
     else:
         v_plan = v_need * d_e
     plan = planner.plan(v_plan, bias)
     st.plan = plan
     st.launch.update({"v_launch": v_plan, "flight_time": tf})
-    budget = _landing_budget(cal, st.tilt, o.theta, rec.dt,
-                             any(f.kind == "model_mismatch" for f in st.findings))
+    budget = _landing_budget(cal, st.tilt, o.theta, rec.dt, cal.suspect or any(
+        f.kind == "model_mismatch" for f in st.findings), scaling)
     st.launch.update({f"aim_std_{k}" if k != "total" else "aim_std": v
                       for k, v in budget.items()})
     sd = budget["total"]
@@ -607,7 +607,7 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
 
 
 def _landing_budget(cal: Calibration, tilt_m: TiltMeasurement, theta: float,
-                    dt: float, suspect: bool) -> dict[str, float]:
+                    dt: float, suspect: bool, scaling: float = 0.0) -> dict[str, float]:
     """The planned launch's landing 1-sigma (fraction of ``d``) by part
     (:func:`~evrctl.tasks.jump_phases.landing_std`) from what the phases measured.
 
@@ -616,7 +616,8 @@ def _landing_budget(cal: Calibration, tilt_m: TiltMeasurement, theta: float,
     identified ``g/d`` (the two errors move together, plus the flight time's step
     ``dt``);
     without a hop both rest on the identification's distance and gravity. ``suspect``:
-    a ``model_mismatch`` was found.
+    a ``model_mismatch`` was found; ``scaling``: the relative difference of the two ways
+    to scale a suspect push's hops.
     """
     est = cal.estimate
     d, g = float(est.distance), float(est.g_over_b)
@@ -634,7 +635,8 @@ def _landing_budget(cal: Calibration, tilt_m: TiltMeasurement, theta: float,
         kw = {"kappa_rel": id_kappa, "speed_rel": d_rel}
     try:
         return landing_std(cal.kappa, cal.push, cal.e_land, theta, tilt_m.axis_height,
-                           axis_std=tilt_m.axis_height_std, suspect=suspect, **kw)
+                           axis_std=tilt_m.axis_height_std, suspect=suspect,
+                           scaling_rel=scaling, **kw)
     except Abort:
         return {"total": math.nan}
 

@@ -624,6 +624,24 @@ def test_a_contradicted_model_hops_until_the_push_is_calibrated() -> None:
     assert abs(res.outcome.aim_error) <= 0.05  # type: ignore[union-attr,arg-type]
 
 
+def test_hops_that_disagree_on_the_scaling_say_how_uncertain_the_landing_is() -> None:
+    # hidden configuration (1.62 m/s^2, gain 1.94, lag 0.19 s, 5.2 m): three hops with
+    # corrections 1.71, 1.20, 0.75 (the delivered speed far from proportional to the
+    # planned one), then a fourth that leaves the image. The launch planned on the
+    # secant of the last two lands 26 % short; scaling the last hop alone would have
+    # asked for 12 % less speed. The predicted landing's 1-sigma says so (it claimed
+    # 2.4 % before the two ways to scale were compared), and so does a finding
+    with MujocoJumper(distance=5.163220738266989, tau=0.18935491537443416, resolution=200,
+                      gravity=1.62, gain=1.938242115405352, render="projected",
+                      quantization_offset=0.07833591492627268, seed=0) as plant:
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=0))
+    assert res.launched and res.outcome is not None and res.outcome.aim_error is not None
+    sd = res.launch["aim_std"]
+    assert res.launch["aim_std_scaling"] > 0.05 and abs(res.outcome.aim_error) <= 2.0 * sd
+    assert any(f.kind == "landing_uncertain" for f in res.findings)
+    assert res.u[-1] == 0.0
+
+
 def test_a_preload_that_lifts_the_body_is_a_model_mismatch() -> None:
     # the hidden configuration (1.62 m/s^2, gain 2, lag 0.15 s, 5.8 m): the weak
     # oscillation left g/b 15 % too large with a 1-sigma of 0.1 %. The pre-load at 0.98

@@ -56,12 +56,14 @@ from evrctl.tasks.jump_phases.identify import (
     oscillation_limit,
 )
 from evrctl.tasks.jump_phases.launch import (
+    FAR_CORRECTION,
     HOLD_FRACTION,
     HOP_BAND,
     LAUNCH_DIRECTION_STD,
     LAUNCH_SPEED_STD,
     SUSPECT_DIRECTION_STD,
     SUSPECT_HOP_BAND,
+    SUSPECT_HOPS,
     Calibration,
     ExtensionBump,
     HopMeasurement,
@@ -91,12 +93,14 @@ from evrctl.tasks.jump_phases.stroke import (
 )
 
 __all__ = [
+    "FAR_CORRECTION",
     "HOLD_FRACTION",
     "HOP_BAND",
     "LAUNCH_DIRECTION_STD",
     "LAUNCH_SPEED_STD",
     "MAX_WAIT",
     "SUSPECT_DIRECTION_STD",
+    "SUSPECT_HOPS",
     "SUSPECT_HOP_BAND",
     "Abort",
     "AdaptiveRound",

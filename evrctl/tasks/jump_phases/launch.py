@@ -47,12 +47,14 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BUMP_FRACTION",
+    "FAR_CORRECTION",
     "HOLD_FRACTION",
     "HOP_BAND",
     "LAUNCH_DIRECTION_STD",
     "LAUNCH_SPEED_STD",
     "MAX_TILT_STD",
     "SUSPECT_DIRECTION_STD",
+    "SUSPECT_HOPS",
     "SUSPECT_HOP_BAND",
     "Calibration",
     "ExtensionBump",
@@ -89,6 +91,12 @@ HOP_BAND = 0.08
 #: scaling landed 5-13 % long), so hops go on until the correction is small, and two
 #: hops give the speed's slope (:func:`planned_speed`).
 SUSPECT_HOP_BAND = 0.02
+#: Test hops at most for a suspect push.
+SUSPECT_HOPS = 5
+#: A correction beyond this (the plan's speed off by more than 20 %) makes the push
+#: suspect even when the identification raised no finding (measured on the hidden
+#: configuration: corrections of 0.61, 0.83, 0.94 in three hops, then 11 % long).
+FAR_CORRECTION = 0.2
 #: Assumed accuracy of the settled tilt (rad): ``set_tilt`` of the protocol.
 TILT_ACCURACY = math.radians(0.1)
 #: Relative accuracy of the tilted extension as ``cos(theta)`` times the upright one when
@@ -367,7 +375,7 @@ def landing_point(v: float, kappa: float, e_T: float, e_land: float, theta: floa
 def landing_std(kappa: float, e_T: float, e_land: float, theta: float, axis_height: float,
                 *, axis_std: float, kappa_rel: float = 0.0, speed_rel: float = 0.0,
                 speed_with_kappa: bool = False, hop: HopMeasurement | None = None,
-                suspect: bool = False) -> dict[str, float]:
+                suspect: bool = False, scaling_rel: float = 0.0) -> dict[str, float]:
     """1-sigma of the landing point (fraction of ``d``) of the planned launch, by part.
 
     The launch of :func:`needed_speed` lands on the line; each error moves the landing by
@@ -384,6 +392,9 @@ def landing_std(kappa: float, e_T: float, e_land: float, theta: float, axis_heig
       ``speed_with_kappa`` the realised speed scales with it, as when a hop timed by the
       contact flag gave the speed from the identified ``g/d``) and ``"speed"`` (the
       realised speed's ``speed_rel``);
+    * ``"scaling"``: a suspect push planned from two hops (:func:`planned_speed`), the
+      relative difference ``scaling_rel`` of the two ways to scale them (their secant
+      and the last hop alone), taken as the 1-sigma of the realised speed;
     * the two the vertical hop cannot see: ``"direction"``
       (:data:`LAUNCH_DIRECTION_STD`, or :data:`SUSPECT_DIRECTION_STD` when ``suspect``:
       the identification's model is contradicted) and ``"push"``
@@ -429,6 +440,8 @@ def landing_std(kappa: float, e_T: float, e_land: float, theta: float, axis_heig
     parts["direction"] = abs(x(v, dd=h) - x(v, dd=-h)) / (2.0 * h) * (
         SUSPECT_DIRECTION_STD if suspect else LAUNCH_DIRECTION_STD)
     parts["push"] = v_slope * LAUNCH_SPEED_STD
+    if scaling_rel:
+        parts["scaling"] = v_slope * abs(scaling_rel)
     parts["total"] = math.sqrt(sum(p * p for p in parts.values()))
     return parts
 
@@ -490,6 +503,8 @@ class Calibration:
     push: float  # push displacement along the axis (multiples of d)
     estimate: ImpulseEstimate  # checked against the hop (consistent distance, 1-sigma)
     findings: tuple[Finding, ...]
+    #: the push was taken as shaped on a wrong model (see :data:`SUSPECT_HOP_BAND`)
+    suspect: bool = False
 
 
 def _push(rec: Recorder, plan: JumpPlan, bias: float, hold: float) -> float:
@@ -816,8 +831,7 @@ def _reseat(rec: Recorder, stroke: StrokeMeasurement, bias: float, kappa: float)
 def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, *,
               theta: float, settle: float, axis_height: float, hops: int = 3,
               enabled: bool = True, quantization: object = None,
-              combine: bool = True, band: float = HOP_BAND,
-              affine: bool = False) -> Calibration:
+              combine: bool = True, suspect: bool = False) -> Calibration:
     """Phase "test hop": plan from the identification, hop, correct, check (bounded).
 
     Without ``enabled`` (``test_hop=False``) the launch comes from the identification
@@ -825,9 +839,8 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
     identification raised no ``model_mismatch``, so a consistent hop refines its distance
     (see :func:`_check_hop`); a weakly excited oscillation (``beyond_range``) has a poor
     distance but a sound ``g/b``, which the pre-load checks: a body lifted by it is a
-    ``model_mismatch`` and refines nothing. ``band``: the hops end once a correction is
-    within it (:data:`HOP_BAND`; :data:`SUSPECT_HOP_BAND` for a contradicted model);
-    ``affine``: as :func:`planned_speed`.
+    ``model_mismatch`` and refines nothing. ``suspect``: the identification's model is
+    contradicted, so the push it shapes is calibrated more closely (see :func:`_hops`).
     """
     est = planner.estimate
     d_e, g_e = float(est.distance), float(est.g_over_b)
@@ -846,16 +859,18 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
     if enabled:
         rec.begin("test hop")
         try:
-            v_plan = _hops(rec, planner, stroke, done, findings, hops, v_plan, g_e, kappa,
+            v_plan, suspect = _hops(rec, planner, stroke, done, findings, hops, v_plan, g_e,
+                                    kappa,
                            settle=settle, theta=theta, axis_height=axis_height,
-                           quantization=quantization, band=band, affine=affine)
+                           quantization=quantization, suspect=suspect)
         except Abort as a:  # what was found so far reaches the result
             own = [Finding("model_mismatch", str(a))] if isinstance(a, _PreloadLifted) else []
             a.findings = [*findings, *own, *a.findings]
             raise
         rec.end()
         if not done:
-            return Calibration(v_plan, v_id, (), e_land, kappa, push, est, tuple(findings))
+            return Calibration(v_plan, v_id, (), e_land, kappa, push, est, tuple(findings),
+                               suspect)
         last = done[-1]
         kappa, push = last.gravity, last.push_height
         # the landing posture: the latest hop whose first contact was seen
@@ -871,7 +886,8 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
         est, f = _check_hop(est, last, combine=combine)
         if f is not None:
             findings.append(f)
-    return Calibration(v_plan, v_id, tuple(done), e_land, kappa, push, est, tuple(findings))
+    return Calibration(v_plan, v_id, tuple(done), e_land, kappa, push, est, tuple(findings),
+                       suspect)
 
 
 
@@ -918,12 +934,16 @@ def planned_speed(hops: Sequence[HopMeasurement], speed_needed: float, *,
 def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
           done: list[HopMeasurement], findings: list[Finding], hops: int, v_plan: float,
           g_e: float, kappa: float, *, settle: float, theta: float, axis_height: float,
-          quantization: object, band: float = HOP_BAND, affine: bool = False) -> float:
+          quantization: object, suspect: bool = False) -> tuple[float, bool]:
     """Up to ``hops`` test hops, each correcting the planned speed (:func:`planned_speed`)
-    until the correction is within ``band``; appends to ``done`` and
-    ``findings`` (among them the pre-load check's, :func:`_seated_push`). Returns the
-    corrected planned speed."""
-    for _ in range(hops):
+    until the correction is within :data:`HOP_BAND`; for a ``suspect`` push (or once a
+    correction is beyond :data:`FAR_CORRECTION`) up to :data:`SUSPECT_HOPS`, until it is
+    within :data:`SUSPECT_HOP_BAND`. Appends to ``done`` and ``findings`` (among them
+    the pre-load check's, :func:`_seated_push`). Returns the corrected planned speed and
+    whether the push was taken as suspect."""
+    for i in range(SUSPECT_HOPS):
+        if i >= hops and not suspect:
+            break
         push = planner.stroke_e
         try:
             h = test_hop(rec, planner.plan(v_plan, g_e), g_e, v_plan, kappa, stroke,
@@ -951,7 +971,10 @@ def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
                                     f"during the test hop; the launch uses {basis}"))
             break
         done.append(replace(h, push_stroke=push))
-        v_plan = planned_speed(done, h.speed_needed, affine=affine)
+        # a plan this far off was shaped on a wrong model: its speed is not proportional
+        suspect = suspect or abs(h.correction - 1.0) > FAR_CORRECTION
+        v_plan = planned_speed(done, h.speed_needed, affine=suspect)
+        band = SUSPECT_HOP_BAND if suspect else HOP_BAND
         # hop again when far off, or when the corrected launch needs a shorter push
         if not planner.fit_stroke(v_plan, g_e) and abs(h.correction - 1.0) <= band:
             break
@@ -965,7 +988,7 @@ def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
             planner.plan(v_plan, g_e)
         except InfeasibleJump:
             planner.stroke_e = shorter
-    return v_plan
+    return v_plan, suspect
 
 
 def tilt_shift(phi_b: float, phi_t: float, theta: float) -> tuple[float, float]:
