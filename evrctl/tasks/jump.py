@@ -575,11 +575,12 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
                  "flight_time": math.nan}
     bias = math.cos(o.theta) * g_e
     res_rms = float(np.sqrt(np.mean(np.square(est.residuals[0][est.loss_mask]))))
-    st.tilt, f = tilt(rec, stroke, bias, theta=o.theta, duration=o.tilt_time, settle=settle,
-                      reading_std=res_rms, ctl=ctl, hover=g_e, kappa=cal.kappa)
+    tilt_m, f = tilt(rec, stroke, bias, theta=o.theta, duration=o.tilt_time, settle=settle,
+                     reading_std=res_rms, ctl=ctl, hover=g_e, kappa=cal.kappa)
+    st.tilt = tilt_m
     if f is not None:
         st.findings.append(f)
-    v_need, tf = needed_speed(cal.kappa, cal.push, cal.e_land, o.theta, st.tilt.axis_height)
+    v_need, tf = needed_speed(cal.kappa, cal.push, cal.e_land, o.theta, tilt_m.axis_height)
     scaling = 0.0
     if cal.hops:  # the hops measured the speed the plan gives
         v_plan = planned_speed(cal.hops, v_need, affine=cal.suspect)
@@ -589,8 +590,19 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     plan = planner.plan(v_plan, bias)
     st.plan = plan
     st.launch.update({"v_launch": v_plan, "flight_time": tf})
-    budget = _landing_budget(cal, st.tilt, o.theta, rec.dt, cal.suspect or any(
-        f.kind == "model_mismatch" for f in st.findings), scaling)
+    _predict_landing(st, cal, tilt_m, o, rec.dt, scaling)
+    launch(rec, plan, bias, HOLD_FRACTION * g_e)
+    fly(rec, tf, HOLD_FRACTION * g_e)
+    st.message = (f"launched at {math.degrees(o.theta):.0f} deg with v = {v_plan:.4g} "
+                  f"(embodied); predicted flight {tf:.3f} s")
+
+
+def _predict_landing(st: _State, cal: Calibration, tilt_m: TiltMeasurement, o: _Options,
+                     dt: float, scaling: float) -> None:
+    """The planned launch's landing 1-sigma and its parts into ``st.launch``; a
+    ``landing_uncertain`` finding when its 2-sigma exceeds the aim tolerance."""
+    suspect = cal.suspect or any(f.kind == "model_mismatch" for f in st.findings)
+    budget = _landing_budget(cal, tilt_m, o.theta, dt, suspect, scaling)
     st.launch.update({f"aim_std_{k}" if k != "total" else "aim_std": v
                       for k, v in budget.items()})
     sd = budget["total"]
@@ -600,10 +612,6 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
             "landing_uncertain", f"the predicted landing's 1-sigma is {100 * sd:.2f} % of the "
             f"distance (largest part: {big}): its 2-sigma exceeds the aim tolerance "
             f"{100 * o.aim_tol:g} %"))
-    launch(rec, plan, bias, HOLD_FRACTION * g_e)
-    fly(rec, tf, HOLD_FRACTION * g_e)
-    st.message = (f"launched at {math.degrees(o.theta):.0f} deg with v = {v_plan:.4g} "
-                  f"(embodied); predicted flight {tf:.3f} s")
 
 
 def _landing_budget(cal: Calibration, tilt_m: TiltMeasurement, theta: float,
@@ -614,10 +622,9 @@ def _landing_budget(cal: Calibration, tilt_m: TiltMeasurement, theta: float,
     The last hop seen by vision gives ``g/d``, the push and the speed together (its
     parabola's covariance); a hop timed by the contact flag gives its speed from the
     identified ``g/d`` (the two errors move together, plus the flight time's step
-    ``dt``);
-    without a hop both rest on the identification's distance and gravity. ``suspect``:
-    a ``model_mismatch`` was found; ``scaling``: the relative difference of the two ways
-    to scale a suspect push's hops.
+    ``dt``); without a hop both rest on the identification's distance and gravity.
+    ``suspect``: the push was shaped on a contradicted model; ``scaling``: the relative
+    difference of the two ways to scale a suspect push's hops.
     """
     est = cal.estimate
     d, g = float(est.distance), float(est.g_over_b)

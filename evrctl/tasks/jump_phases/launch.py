@@ -85,11 +85,12 @@ HOLD_FRACTION = 0.1
 #: A test hop's correction within this band ends the hops (the launch is then planned
 #: from them, :func:`planned_speed`).
 HOP_BAND = 0.08
-#: The band when the identification's model is contradicted (a ``model_mismatch``): the
-#: push is then shaped on a wrong actuator model and its speed is not proportional to
-#: the planned one (measured on the hidden configuration: after corrections of 0.94,
-#: scaling landed 5-13 % long), so hops go on until the correction is small, and two
-#: hops give the speed's slope (:func:`planned_speed`).
+#: The band for a suspect push (the identification's model contradicted, a
+#: ``model_mismatch``, or a correction beyond :data:`FAR_CORRECTION`): the push is then
+#: shaped on a wrong actuator model and its speed is not proportional to the planned one
+#: (measured on the hidden configuration: after corrections of 0.94, scaling landed
+#: 5-13 % long), so hops go on until the correction is small, and two hops give the
+#: speed's slope (:func:`planned_speed`).
 SUSPECT_HOP_BAND = 0.02
 #: Test hops at most for a suspect push.
 SUSPECT_HOPS = 5
