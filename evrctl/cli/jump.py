@@ -112,6 +112,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--aim-tolerance", type=float, default=3.0, metavar="PERCENT",
                    help="landing tolerance (percent of the distance): a predicted landing "
                         "2-sigma above it is a landing_uncertain finding")
+    t.add_argument("--max-aim-std", type=float, default=50.0, metavar="PERCENT",
+                   help="do not launch when the predicted landing's 1-sigma exceeds this "
+                        "(percent of the distance; status 'uncertain')")
     add_output_arguments(parser, json_help=(
         f"print one JSON report (schema {SCHEMA}: status, findings, model_mismatch, "
         "estimates with 1-sigma, plan, outcome.landing.{position,aim_error_percent}, "
@@ -124,7 +127,8 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
             "resolution": res, "fps": args.fps, "render": args.render, "seed": args.seed,
             "excitation_time": args.excitation_time, "frequency": args.frequency,
             "test_hop": not args.no_test_hop, "model": args.model, "plant": args.plant,
-            "aim_tolerance_percent": args.aim_tolerance}
+            "aim_tolerance_percent": args.aim_tolerance,
+            "max_aim_std_percent": args.max_aim_std}
 
 
 def _plant(args: argparse.Namespace, inputs: dict[str, Any]) -> Any:
@@ -179,7 +183,8 @@ def run(args: argparse.Namespace) -> int:
         with plant:
             res = jump(plant, oscillation_time=args.excitation_time, frequency=args.frequency,
                        test_hop=not args.no_test_hop, model=args.model, seed=args.seed,
-                       aim_tolerance=args.aim_tolerance / 100.0, progress=progress)
+                       aim_tolerance=args.aim_tolerance / 100.0,
+                       max_aim_std=args.max_aim_std / 100.0, progress=progress)
             res = evaluate_jump(res)
     except EvrError as exc:
         return error(prog, str(exc))

@@ -252,7 +252,9 @@ class JumpResult(ResultDisplay):
         ``"no top"``, ``"not exciting"``, ``"identification failed"``,
         ``"model_mismatch"`` (the seated body floated off its seat under a pre-load below
         the identified weight before the first test hop: no push is planned on that
-        model), ``"infeasible"``, ``"plant error"``, ``"error"`` (an unexpected failure:
+        model), ``"uncertain"`` (the predicted landing's 1-sigma exceeds ``max_aim_std``
+        of :func:`jump`: the launch is planned but not made), ``"infeasible"``,
+        ``"plant error"``, ``"error"`` (an unexpected failure:
         its type and message), or
         ``"interrupted"`` (``KeyboardInterrupt``: the partial result, the legs off).
         Whatever the status, the plant received a zero command and the legs were
@@ -485,6 +487,7 @@ class _Options:
     umax: float | None
     tilt_time: float
     aim_tol: float = 0.03
+    max_aim_std: float | None = 0.5
 
 
 @dataclass
@@ -588,9 +591,12 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     else:
         v_plan = v_need * d_e
     plan = planner.plan(v_plan, bias)
-    st.plan = plan
     st.launch.update({"v_launch": v_plan, "flight_time": tf})
-    _predict_landing(st, cal, tilt_m, o, rec.dt, scaling)
+    sd = _predict_landing(st, cal, tilt_m, o, rec.dt, scaling)
+    if o.max_aim_std is not None and not sd <= o.max_aim_std:
+        raise Abort("uncertain", f"the predicted landing's 1-sigma is {100 * sd:.3g} % of the "
+                    f"distance (more than max_aim_std {100 * o.max_aim_std:g} %): not launched")
+    st.plan = plan
     launch(rec, plan, bias, HOLD_FRACTION * g_e)
     fly(rec, tf, HOLD_FRACTION * g_e)
     st.message = (f"launched at {math.degrees(o.theta):.0f} deg with v = {v_plan:.4g} "
@@ -598,9 +604,9 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
 
 
 def _predict_landing(st: _State, cal: Calibration, tilt_m: TiltMeasurement, o: _Options,
-                     dt: float, scaling: float) -> None:
-    """The planned launch's landing 1-sigma and its parts into ``st.launch``; a
-    ``landing_uncertain`` finding when its 2-sigma exceeds the aim tolerance."""
+                     dt: float, scaling: float) -> float:
+    """The planned launch's landing 1-sigma (returned) and its parts into ``st.launch``;
+    a ``landing_uncertain`` finding when its 2-sigma exceeds the aim tolerance."""
     suspect = cal.suspect or any(f.kind == "model_mismatch" for f in st.findings)
     budget = _landing_budget(cal, tilt_m, o.theta, dt, suspect, scaling)
     st.launch.update({f"aim_std_{k}" if k != "total" else "aim_std": v
@@ -612,6 +618,7 @@ def _predict_landing(st: _State, cal: Calibration, tilt_m: TiltMeasurement, o: _
             "landing_uncertain", f"the predicted landing's 1-sigma is {100 * sd:.2f} % of the "
             f"distance (largest part: {big}): its 2-sigma exceeds the aim tolerance "
             f"{100 * o.aim_tol:g} %"))
+    return sd
 
 
 def _landing_budget(cal: Calibration, tilt_m: TiltMeasurement, theta: float,
@@ -667,6 +674,7 @@ def jump(
     u_max: float | None = None,
     tilt_time: float = 2.0,
     aim_tolerance: float = 0.03,
+    max_aim_std: float | None = 0.5,
     seed: int | None = None,
     reset: bool = True,
     progress: bool | Progress | None = None,
@@ -716,6 +724,10 @@ def jump(
         Landing tolerance (fraction of the distance): when the predicted landing's
         2-sigma (``launch["aim_std"]``) exceeds it, the result has a
         ``landing_uncertain`` finding (the jump is still made).
+    max_aim_std : float or None, default 0.5
+        Largest predicted landing 1-sigma (fraction of the distance) the task launches
+        with; beyond it the task stops with status ``"uncertain"`` (the robot does not
+        jump a gap it cannot place itself across). ``None``: always launch.
     seed : int, optional
         Passed to ``plant.reset``.
     reset : bool, default True
@@ -759,7 +771,9 @@ def jump(
                  v_c=check_positive("climb_speed", climb_speed),
                  umax=None if u_max is None else check_positive("u_max", u_max),
                  tilt_time=check_positive("tilt_time", tilt_time),
-                 aim_tol=check_positive("aim_tolerance", aim_tolerance))
+                 aim_tol=check_positive("aim_tolerance", aim_tolerance),
+                 max_aim_std=None if max_aim_std is None
+                 else check_positive("max_aim_std", max_aim_std))
     drop = check_positive("max_dropout", max_dropout)
     prog, end_progress = _as_progress(progress)
     wall0 = time.perf_counter()

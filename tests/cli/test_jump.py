@@ -47,6 +47,7 @@ def test_json_report(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["units"]["aim_error_percent"].startswith("percent")
     # the predicted landing's 1-sigma (fraction of d) and the tolerance it is held to
     assert 0.0 < out["plan"]["aim_std"] < 0.03 and out["inputs"]["aim_tolerance_percent"] == 3.0
+    assert out["inputs"]["max_aim_std_percent"] == 50.0
     assert {k for k in out["plan"] if k.startswith("aim_std_")} >= {
         "aim_std_tilt", "aim_std_hop", "aim_std_direction", "aim_std_push"}
     assert main(["jump", "--distance", "-1"]) == 2

@@ -642,6 +642,26 @@ def test_hops_that_disagree_on_the_scaling_say_how_uncertain_the_landing_is() ->
     assert res.u[-1] == 0.0
 
 
+def test_a_launch_whose_landing_cannot_be_predicted_is_not_made() -> None:
+    # hidden configuration (1.62 m/s^2, gain 1.90, lag 0.18 s, 3.9 m): the body barely
+    # leaves the ground in three hops (g/d measured 0.02-0.08 +- 0.12 against 0.41), so
+    # the predicted landing's 1-sigma is several distances: it jumped and landed 389 %
+    # long. Now it stays on the edge (status uncertain, a zero command last); with
+    # max_aim_std=None it jumps as before
+    kw: dict[str, Any] = dict(distance=3.930615324063664, tau=0.17770452510866339,
+                              resolution=200, gravity=1.62, gain=1.9048553879563888,
+                              render="projected", quantization_offset=0.289154623705146,
+                              seed=1)
+    with MujocoJumper(**kw) as plant:
+        res = task.jump(plant, oscillation_time=10.0, seed=1)
+    assert res.status == "uncertain" and not res.launched, (res.status, res.message)
+    assert res.launch["aim_std"] > 0.5 and "not launched" in res.message
+    assert res.plan is None and res.u[-1] == 0.0
+    assert any(f.kind == "landing_uncertain" for f in res.findings)
+    with MujocoJumper(**kw) as plant:
+        assert task.jump(plant, oscillation_time=10.0, seed=1, max_aim_std=None).launched
+
+
 def test_a_preload_that_lifts_the_body_is_a_model_mismatch() -> None:
     # the hidden configuration (1.62 m/s^2, gain 2, lag 0.15 s, 5.8 m): the weak
     # oscillation left g/b 15 % too large with a 1-sigma of 0.1 %. The pre-load at 0.98
