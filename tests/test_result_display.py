@@ -185,7 +185,7 @@ def _jump() -> Any:
 
 
 def _bump() -> Any:
-    from evrctl.tasks.jump_phases.launch import ExtensionBump
+    from evrctl.tasks.jump_phases.tilt import ExtensionBump
 
     off = np.linspace(0.0, 2.0, N)
     return ExtensionBump(tuple((1.0, 10) for _ in range(N)), off, 0.05 * np.sin(off), 0.05,
@@ -259,10 +259,10 @@ FACTORIES: dict[str, list[Callable[[], Any]]] = {
     "evrctl.tasks.clear.ClearResult": [_clear],
     "evrctl.tasks.jump.JumpResult": [_jump],
     "evrctl.tasks.jump.JumpOutcome": [lambda: _jump().outcome],
-    "evrctl.tasks.jump_phases.launch.HopMeasurement": [lambda: _jump().hops[0]],
-    "evrctl.tasks.jump_phases.launch.TiltMeasurement": [lambda: _jump().tilt],
+    "evrctl.tasks.jump_phases.calibrate.HopMeasurement": [lambda: _jump().hops[0]],
+    "evrctl.tasks.jump_phases.tilt.TiltMeasurement": [lambda: _jump().tilt],
     "evrctl.tasks.jump_phases.identify.AdaptiveRound": [lambda: _jump().rounds[0]],
-    "evrctl.tasks.jump_phases.launch.ExtensionBump": [_bump],
+    "evrctl.tasks.jump_phases.tilt.ExtensionBump": [_bump],
     "evrctl.hardware.mujoco_jumper.Flight": [_flight],
     "evrctl.hardware.robomaster.LinkStatus": [_link_status],
     "evrctl.hardware.vision.Measurement": [_measurement],

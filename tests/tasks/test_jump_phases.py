@@ -176,7 +176,7 @@ def test_tilt_shift_inverts_the_projection() -> None:
 
 
 def test_static_tilt_shift_error_bars_where_the_line_lies_on_the_camera_path() -> None:
-    from evrctl.tasks.jump_phases.launch import _static_shift
+    from evrctl.tasks.jump_phases.tilt import _static_shift
 
     th, ell, sd = math.radians(20.0), 0.17, 2e-3
     s, c = math.sin(th), math.cos(th)
@@ -233,7 +233,7 @@ def test_landing_error_bar_of_a_quantised_hop_covers_the_plan_it_gives() -> None
     # launch: the landing error that its parabola's errors cause (through the push, the
     # speed, g/d and the landing height together) lies within 2 sigma of landing_std's
     # "hop" part in >= 90 % of hops, and the 1-sigma is not many times too large
-    from evrctl.tasks.jump_phases.launch import _flight_fit
+    from evrctl.tasks.jump_phases.calibrate import _flight_fit
 
     th, ell = math.radians(20.0), 0.15
     kappa, v0, a0, e_land = 3.27, 2.2, 0.15, 0.17
@@ -291,7 +291,7 @@ def test_rounds_that_disagree_are_a_model_mismatch() -> None:
 def test_identification_checked_against_the_test_hop() -> None:
     from evrctl.identification import fit_impulse_response
     from evrctl.models import LaggedActuator
-    from evrctl.tasks.jump_phases.launch import _check_hop
+    from evrctl.tasks.jump_phases.calibrate import _check_hop
 
     t_u = np.arange(0.0, 8.0, 1e-3)
     u = 50.0 + 30.0 * np.sin(2 * np.pi * t_u)
@@ -367,7 +367,7 @@ def test_flight_fit_error_bars_cover_a_swaying_camera() -> None:
 
 
 def test_a_short_hop_arc_shares_the_curvature_of_the_earlier_hops() -> None:
-    from evrctl.tasks.jump_phases.launch import _shared_curvature
+    from evrctl.tasks.jump_phases.calibrate import _shared_curvature
 
     # 8 frames of the rising part only (the line left the image near the top)
     kappa, v0, h0 = 4.905, 2.8, 0.3
@@ -684,7 +684,7 @@ def test_a_slow_preload_lift_is_a_finding_even_when_the_body_is_lost_later() -> 
     # the longer check before the first hop lifts the body by 0.03 d, a finding made at
     # once. A later hop then throws the body out of view (status lost): the result still
     # says why, and the hop did not refine the distance
-    from evrctl.tasks.jump_phases.launch import PRELOAD_RISE_LIMIT, _is_lift
+    from evrctl.tasks.jump_phases.calibrate import PRELOAD_RISE_LIMIT, _is_lift
 
     with MujocoJumper(distance=4.596098864133701, tau=0.15079958647617858, resolution=200,
                       gravity=1.62, gain=1.756379361631039, render="projected",

@@ -19,6 +19,10 @@ tilt                      :func:`tilt`                           :class:`TiltMea
 launch, flight            :func:`launch`, :func:`fly`            (open loop)
 ========================  =====================================  ==========================
 
+Each phase has its own module (``lift``, ``stroke``, ``identify``, ``calibrate``,
+``tilt``, ``launch``); ``driver`` holds the recorder and ``control`` the tracker and the
+bounded waits. The phases and their results are exported here.
+
 Units: ``phi`` in multiples of the distance ``d`` to the line (relative to nothing:
 raw readings), commands in the plant's command unit, which the identification turns
 into the *embodied* unit (eq. 17 (DC-gain scale)). Conventions the phases rely on are those
@@ -42,6 +46,19 @@ Run the first three phases on the MuJoCo jumper and look at the stroke:
 
 from __future__ import annotations
 
+from evrctl.tasks.jump_phases.calibrate import (
+    FAR_CORRECTION,
+    HOP_BAND,
+    SUSPECT_HOP_BAND,
+    SUSPECT_HOPS,
+    Calibration,
+    HopMeasurement,
+    calibrate,
+    fit_flight,
+    planned_speed,
+    test_hop,
+    timed_hop,
+)
 from evrctl.tasks.jump_phases.control import MAX_WAIT, Tracker, min_jerk, seat, track, wait_still
 from evrctl.tasks.jump_phases.driver import Abort, Progress, Recorder
 from evrctl.tasks.jump_phases.identify import (
@@ -56,32 +73,16 @@ from evrctl.tasks.jump_phases.identify import (
     oscillation_limit,
 )
 from evrctl.tasks.jump_phases.launch import (
-    FAR_CORRECTION,
     HOLD_FRACTION,
-    HOP_BAND,
     LAUNCH_DIRECTION_STD,
     LAUNCH_SPEED_STD,
     SUSPECT_DIRECTION_STD,
-    SUSPECT_HOP_BAND,
-    SUSPECT_HOPS,
-    Calibration,
-    ExtensionBump,
-    HopMeasurement,
     LaunchPlanner,
-    TiltMeasurement,
-    bump_shift,
-    calibrate,
-    fit_flight,
     fly,
     landing_point,
     landing_std,
     launch,
     needed_speed,
-    planned_speed,
-    test_hop,
-    tilt,
-    tilt_shift,
-    timed_hop,
 )
 from evrctl.tasks.jump_phases.lift import LiftEstimate, SeatReading, lift, ramp_fit, read_seat
 from evrctl.tasks.jump_phases.stroke import (
@@ -90,6 +91,13 @@ from evrctl.tasks.jump_phases.stroke import (
     find_stroke,
     move_to,
     recheck_stroke,
+)
+from evrctl.tasks.jump_phases.tilt import (
+    ExtensionBump,
+    TiltMeasurement,
+    bump_shift,
+    tilt,
+    tilt_shift,
 )
 
 __all__ = [
