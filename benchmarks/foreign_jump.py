@@ -21,10 +21,13 @@ family of plants, with several pixel-quantisation offsets per cell:
 The task never sees the family; ground truth is read only after the run
 (:func:`evrctl.tasks.jump.evaluate_jump`). Printed: landed %, aim error per resolution
 class, distance and gravity errors with their 1-sigma coverage (``|error| <= 2 sigma``),
-status counts and every exception that left ``jump()`` (there must be none).
+status counts and every exception that left ``jump()`` (there must be none), the
+predicted landing's 1-sigma and its coverage, then the issue's acceptance criterion by
+criterion (:func:`acceptance`); ``--check`` exits with status 1 when one is not met.
 
     python benchmarks/foreign_jump.py [--family foreign|hidden|default] [--jobs 2]
         [--offsets 3] [--combos 42] [--render projected|image] [--csv FILE] [--quick]
+        [--check]
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import argparse
 import csv
 import math
 import os
+import sys
 import time
 import traceback
 from collections import Counter
@@ -251,6 +255,58 @@ def summarise(rows: list[dict[str, Any]], family: str) -> str:
     return "\n".join(out)
 
 
+def _share(hits: int, n: int) -> str:
+    return f"{hits}/{n}"
+
+
+def acceptance(rows: list[dict[str, Any]], family: str) -> list[tuple[str, bool]]:
+    """The issue's acceptance, criterion by criterion: ``(what was measured, met)``.
+
+    Foreign family: >= 98 % land on the platform, every aim within 3 % at >= 200 px and
+    6 % at 100 px, no uncaught exception, and the distance's and the landing's 1-sigma
+    cover the error (``|e| <= 2 sigma``) in >= 90 % of runs. Hidden class: every distance
+    within 3 % or a ``model_mismatch``, distance coverage >= 90 %. Default jumper: every
+    run lands, within 1 % at >= 200 px.
+    """
+    n = len(rows)
+    exc = sum(r["status"] == "EXCEPTION" for r in rows)
+    out = [(f"uncaught exceptions: {exc}", exc == 0)]
+
+    def aims(lim: float, sel: Any) -> tuple[int, int]:
+        a = [abs(r.get("aim", math.nan)) for r in rows if sel(r)]
+        return sum(x <= lim for x in a), len(a)
+
+    def coverage(key: str, std: str | None = None) -> tuple[int, int]:
+        if std is None:
+            z = [abs(r[key]) for r in rows if math.isfinite(r.get(key, math.nan))]
+        else:
+            z = [abs(r["aim"]) / r[std] for r in rows if r.get(std, 0) > 0
+                 and math.isfinite(r.get("aim", math.nan)) and r.get("success") is not None]
+        return sum(x <= 2.0 for x in z), len(z)
+
+    if family in ("foreign", "default"):
+        landed = sum(bool(r.get("success")) for r in rows)
+        need = 1.0 if family == "default" else 0.98
+        out.append((f"landed {_share(landed, n)} (>= {100 * need:g} %)", landed >= need * n))
+        lim = 0.01 if family == "default" else 0.03
+        hit, m = aims(lim, lambda r: r["resolution"] >= 200)
+        out.append((f"|aim| <= {100 * lim:g} % at >= 200 px: {_share(hit, m)}", hit == m))
+    if family == "foreign":
+        hit, m = aims(0.06, lambda r: r["resolution"] == 100)
+        out.append((f"|aim| <= 6 % at 100 px: {_share(hit, m)}", hit == m))
+        hit, m = coverage("aim", "aim_std")
+        out.append((f"landing 2-sigma coverage {_share(hit, m)} (>= 90 %)", hit >= 0.9 * m))
+    if family == "hidden":
+        ok = [r for r in rows if math.isfinite(r.get("d_err", math.nan))]
+        good = sum(abs(r["d_err"]) <= 0.03 or "model_mismatch" in (r.get("findings") or "")
+                   or r["status"] == "model_mismatch" for r in ok)
+        out.append((f"distance within 3 % or model_mismatch: {_share(good, len(ok))}",
+                    good == len(ok)))
+    hit, m = coverage("d_z")
+    out.append((f"distance 2-sigma coverage {_share(hit, m)} (>= 90 %)", hit >= 0.9 * m))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -263,6 +319,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="every 6th run only")
     ap.add_argument("--csv", help="write every row to this CSV file")
     ap.add_argument("--verbose", action="store_true", help="one line per run")
+    ap.add_argument("--check", action="store_true",
+                    help="exit with status 1 when a criterion of the acceptance is not met")
     a = ap.parse_args()
     cells = build_cells(a.family, a.offsets, a.combos, a.seed)
     if a.quick:
@@ -287,12 +345,17 @@ def main() -> None:
           f"--combos {a.combos} --seed {a.seed}{' --quick' if a.quick else ''}: "
           f"{len(rows)} runs in {wall:.0f} s")
     print(summarise(rows, a.family))
+    verdict = acceptance(rows, a.family)
+    for what, met in verdict:
+        print(f"acceptance: {'met   ' if met else 'NOT met'} {what}")
     if a.csv:
         keys = sorted({k for r in rows for k in r if k != "trace"})
         with open(a.csv, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
             w.writeheader()
             w.writerows(rows)
+    if a.check and not all(met for _, met in verdict):
+        sys.exit(1)
 
 
 if __name__ == "__main__":

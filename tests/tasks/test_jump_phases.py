@@ -605,6 +605,34 @@ def test_planned_speed_is_the_secant_of_two_hops_on_the_same_push() -> None:
     # the last hop's speed per planned speed: scaled through the last hop
     for other in (hop(40.0, 1.3, 4.0), hop(30.3, 1.2), hop(40.0, 1.1005), hop(31.0, 1.106)):
         assert jp.planned_speed([other, b], 1.0, affine=True) == pytest.approx(prop), other
+    # a hop timed by the contact flag has no parabola: scaled through the last hop
+    timed = replace(a, fit_cov=())
+    assert jp.planned_speed([timed, b], 1.0, affine=True) == pytest.approx(prop)
+    # a last hop whose speeds are not positive numbers is refused, not divided by
+    for bad in (hop(30.0, 0.0), hop(30.0, math.nan), hop(0.0, 1.1), hop(math.inf, 1.1)):
+        with pytest.raises(ArgumentError, match="finite and > 0"):
+            jp.planned_speed([a, bad], 1.0, affine=True)
+
+
+def test_landing_error_bar_of_a_failed_hop_fit_is_not_known() -> None:
+    # a parabola whose covariance could not be computed (infinite) must not leave the
+    # hop's part of the landing 1-sigma at zero
+    th = math.radians(20.0)
+    inf3 = ((math.inf,) * 3,) * 3
+    hop = jp.HopMeasurement(30.0, 0.0, 2.2, 0.15, 3.27, 0.0, 40, 2.2, fit_cov=inf3)
+    b = jp.landing_std(3.27, 0.15, 0.17, th, 0.1, axis_std=0.01, hop=hop)
+    assert math.isinf(b["hop"]) and math.isinf(b["total"])
+    assert math.isinf(jp.landing_std(3.27, 0.15, 0.17, th, 0.1, axis_std=0.01,
+                                     hop=replace(hop, fit_cov=()))["total"])
+
+
+def test_jump_refuses_bad_landing_tolerances_before_the_plant_moves() -> None:
+    with MujocoJumper(render="projected") as plant:
+        for kw in ({"aim_tolerance": 0.0}, {"aim_tolerance": math.nan},
+                   {"max_aim_std": -0.1}, {"max_aim_std": math.inf}):
+            with pytest.raises(ArgumentError):
+                task.jump(plant, **kw)  # type: ignore[arg-type]
+        assert plant._data.time == 0.0  # never reset nor stepped
 
 
 def test_a_contradicted_model_hops_until_the_push_is_calibrated() -> None:

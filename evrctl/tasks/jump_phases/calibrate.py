@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evrctl._results import ResultDisplay
-from evrctl.exceptions import EvrError, InfeasibleJump
+from evrctl.exceptions import ArgumentError, EvrError, InfeasibleJump
 from evrctl.tasks.jump_phases.control import seat, wait_still
 from evrctl.tasks.jump_phases.driver import Abort, Recorder
 from evrctl.tasks.jump_phases.identify import Finding, finite_or_none, widen
@@ -362,7 +362,7 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
     t, p = rec.frames_between(t_T + 0.03, rec.t)
     if t.size < 4:
         raise _HopUnseen(f"too few frames during the test hop ({t.size} usable)")
-    a0, a1, c, _, _ = fit_flight(t, p - phi_b, t_T)
+    a0, a1, c, _, _ = fit_flight(t, p - phi_b, t_T, None)  # only to time the landing
     if not (c > 0 and a1 > 0):
         c, a1 = kappa, max(v_pred, 1e-3)
     t_land = t_T + min(2.0 * a1 / c, 2.0 * max(t_fl, rec.t - t_T))
@@ -632,6 +632,11 @@ def planned_speed(hops: Sequence[HopMeasurement], speed_needed: float, *,
     combined 1-sigma (``fit_cov``) and the slope is within 0.3-3 times the last hop's
     speed per planned speed; else proportional.
 
+    Raises
+    ------
+    ArgumentError
+        The last hop's planned or measured speed is not finite and > 0.
+
     Examples
     --------
     >>> cov = ((0.0, 0.0, 0.0), (0.0, 1e-6, 0.0), (0.0, 0.0, 0.0))
@@ -641,15 +646,17 @@ def planned_speed(hops: Sequence[HopMeasurement], speed_needed: float, *,
     (13.333333, 16.666667)
     """
     h = hops[-1]
+    if not (h.speed > 0 and h.v_plan > 0 and math.isfinite(h.speed * h.v_plan)):
+        raise ArgumentError("hops", None, f"the last hop's planned and measured speeds must "
+                            f"be finite and > 0, got {h.v_plan} and {h.speed}")
     prop = h.v_plan * speed_needed / h.speed
     if not affine or len(hops) < 2:
         return prop
     g = hops[-2]
-    dv, ds = h.v_plan - g.v_plan, h.speed - g.speed
-    try:
-        s_ds = math.sqrt(g.fit_cov[1][1] + h.fit_cov[1][1])
-    except IndexError:  # a hop timed by the contact flag: no parabola
+    if len(g.fit_cov) != 3 or len(h.fit_cov) != 3:  # a hop timed by the contact flag
         return prop
+    dv, ds = h.v_plan - g.v_plan, h.speed - g.speed
+    s_ds = math.sqrt(g.fit_cov[1][1] + h.fit_cov[1][1])
     if not (g.push_stroke == h.push_stroke and abs(dv) >= 0.02 * abs(h.v_plan)
             and abs(ds) > 5.0 * s_ds):
         return prop
@@ -669,8 +676,8 @@ def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
     within :data:`SUSPECT_HOP_BAND`. Appends to ``done`` and ``findings`` (among them
     the pre-load check's, :func:`_seated_push`). Returns the corrected planned speed and
     whether the push was taken as suspect."""
-    for i in range(SUSPECT_HOPS):
-        if i >= hops and not suspect:
+    for i in range(max(hops, SUSPECT_HOPS)):
+        if i >= (max(hops, SUSPECT_HOPS) if suspect else hops):
             break
         push = planner.stroke_e
         try:
@@ -707,10 +714,10 @@ def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,
         if not planner.fit_stroke(v_plan, g_e) and abs(h.correction - 1.0) <= band:
             break
     if done and planner.stroke_e != done[-1].push_stroke:
-        # the hops ran out with a push shortened after the last one, which no hop
-        # measured (measured: the launch then landed 13 % long); the last hop's push is
-        # kept when the launch can be planned on it (the margin for a further correction
-        # is no longer needed)
+        # the push was shortened for a hop that did not come (the hops ran out, or the
+        # next one lost the line): no hop measured it (measured: the launch then landed
+        # 13 % long). The last measured hop's push is kept when the launch can be
+        # planned on it (the margin for a further correction is no longer needed)
         shorter, planner.stroke_e = planner.stroke_e, done[-1].push_stroke
         try:
             planner.plan(v_plan, g_e)

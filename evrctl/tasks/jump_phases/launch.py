@@ -136,7 +136,8 @@ def landing_std(kappa: float, e_T: float, e_land: float, theta: float, axis_heig
       (and ``e_land`` when it is this hop's landing height): the parabola's
       ``(push_height, speed, gravity)`` with its covariance ``hop.fit_cov``, through
       the plan (the speed needed from them, scaled by the hop's measured speed) -- their
-      errors are correlated and partly cancel;
+      errors are correlated and partly cancel; infinite when the covariance is not
+      known (a fit that failed);
     * otherwise ``"gravity"`` (relative 1-sigma ``kappa_rel`` of ``g/d``; with
       ``speed_with_kappa`` the realised speed scales with it, as when a hop timed by the
       contact flag gave the speed from the identified ``g/d``) and ``"speed"`` (the
@@ -165,7 +166,9 @@ def landing_std(kappa: float, e_T: float, e_land: float, theta: float, axis_heig
     v_slope = abs(x(v * (1 + h)) - x(v * (1 - h))) / (2.0 * h)
     parts = {"tilt": abs(axis_std) * math.sin(theta)}
     cov = np.asarray(hop.fit_cov, dtype=np.float64) if hop is not None else np.zeros(0)
-    if hop is not None and cov.shape == (3, 3) and np.all(np.isfinite(cov)):
+    if hop is not None and not (cov.shape == (3, 3) and np.all(np.isfinite(cov))):
+        parts["hop"] = math.inf  # the parabola's errors are not known
+    elif hop is not None:
         p0 = np.array([hop.push_height, hop.speed, hop.gravity])
         s_c = hop.landing_time
         own_landing = math.isfinite(s_c) and abs(hop.landing_height - e_land) < 1e-12
