@@ -19,7 +19,8 @@ the line, commands in the embodied unit of the leg actuator)
    climbs until the top (vision, or the plant's leg position sensing when declared;
    the top of the visible range when the line leaves the image), then settles mid-way.
 4. **Oscillate / identify** (:func:`~evrctl.tasks.jump_phases.measure`): 1 Hz at
-   amplitude ``S / 8`` for ``oscillation_time`` (planned for half the lift's ``g/d``
+   amplitude ``S / 8`` (at least four pixel steps peak to peak, up to ``S / 4``) for
+   ``oscillation_time`` (planned for half the lift's ``g/d``
    so the legs never pull), identification of distance, gravity and lag with 1-sigma
    (:func:`~evrctl.identification.fit_impulse_response`), adaptive rounds while the
    distance's relative 1-sigma exceeds ``target_std``; rounds fitted on their own data
@@ -132,6 +133,7 @@ from evrctl.tasks.jump_phases import (
     planned_speed,
     read_seat,
     recheck_stroke,
+    scaling_spread,
     tilt,
 )
 
@@ -249,7 +251,10 @@ class JumpResult(ResultDisplay):
     status : str
         ``"jumped"`` (launched; :func:`evaluate_jump` turns it into ``"landed"`` or
         ``"missed"``), or why the task stopped safely: ``"lost"``, ``"no lift"``,
-        ``"no top"``, ``"not exciting"``, ``"identification failed"``,
+        ``"no top"``, ``"not exciting"``, ``"identification failed"``, ``"fell"`` (the
+        body is no longer on its feet: it tipped over its toes during the tilted
+        extension, or came to rest below its seat after a test hop; nothing more is
+        tried),
         ``"model_mismatch"`` (the seated body floated off its seat under a pre-load below
         the identified weight before the first test hop: no push is planned on that
         model), ``"uncertain"`` (the predicted landing's 1-sigma exceeds ``max_aim_std``
@@ -388,6 +393,8 @@ class JumpResult(ResultDisplay):
         if self.tilt is not None:
             lines.append(f"  tilt: camera {100 * self.tilt.forward:.2f} % of d forward "
                          f"({self.tilt.source})")
+            if self.tilt.note:
+                lines.append(f"  tilt note: {self.tilt.note}")
         for f in self.findings:
             lines.append(f"  finding: {f}")
         if self.launch:
@@ -587,7 +594,7 @@ def _procedure(rec: Recorder, o: _Options, st: _State, *, seed: int | None,
     scaling = 0.0
     if cal.hops:  # the hops measured the speed the plan gives
         v_plan = planned_speed(cal.hops, v_need, affine=cal.suspect)
-        scaling = v_plan / planned_speed(cal.hops, v_need) - 1.0
+        scaling = scaling_spread(cal.hops, v_need, suspect=cal.suspect)
     else:
         v_plan = v_need * d_e
     plan = planner.plan(v_plan, bias)
@@ -697,7 +704,9 @@ def jump(
         Oscillation frequency (Hz); lowered automatically when the demanded downward
         acceleration would exceed half of gravity (weak gravity).
     amplitude : float, default 1/8
-        Oscillation amplitude as a fraction of the measured (usable) stroke.
+        Oscillation amplitude as a fraction of the measured (usable) stroke; raised, up
+        to 1/4, on a coarse image so that the swing spans four pixel steps
+        (:data:`~evrctl.tasks.jump_phases.identify.MIN_SWING_STEPS`).
     push_duration : float, default 0.25
         Launch push duration (s).
     target_std : float, default 0.02

@@ -58,6 +58,12 @@ def test_hidden_class_needs_the_distance_or_a_mismatch() -> None:
     bad = ok * 20 + [_row(0.0, d_err=0.2)]
     assert not dict(fj.acceptance(bad, "hidden"))[
         "distance within 3 % or model_mismatch: 40/41"]
+    # at 8 m (beyond the class and what the oscillation measures) saying so is enough
+    far = _row(0.0, d_err=0.08, findings="beyond_range")
+    assert all(met for _, met in fj.acceptance(ok * 20 + [{**far, "label": "distance=8"}],
+                                               "hidden"))
+    assert not all(met for _, met in fj.acceptance(ok * 20 + [{**far, "label": "hidden"}],
+                                                   "hidden"))
 
 
 def test_default_jumper_is_held_to_one_percent() -> None:

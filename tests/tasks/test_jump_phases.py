@@ -569,22 +569,25 @@ def test_a_flight_vision_never_sees_is_timed_by_the_contact_flag() -> None:
     assert abs(res.outcome.aim_error) <= 0.03  # type: ignore[arg-type]
 
 
-def test_a_landing_watch_that_began_late_does_not_give_the_landing_posture() -> None:
-    # foreign body 100048 (weakly damped legs): the second hop's first fit predicted its
-    # landing 0.09 s late, the feet touched and bounced before the watch began, and the
-    # second touch (legs half compressed) was read as the landing posture, 0.07 d
-    # against 0.19 d: the launch landed 4.4 % short. Now that hop's posture is unknown
-    # and the launch uses the first hop's
+def test_a_landing_watch_that_began_late_does_not_give_the_landing_posture(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # foreign body 100048 (weakly damped legs): a hop's first fit predicted its landing
+    # 0.09 s late, the feet touched and bounced before the watch began, and the second
+    # touch (legs half compressed) was read as the landing posture, 0.07 d against 0.19 d:
+    # the launch landed 4.4 % short. A watch that begins late now gives no posture: here
+    # every watch is made late (the margin forced to 10 s), no hop gives a posture, and
+    # the launch takes the legs at their end stop (held there in flight)
+    monkeypatch.setattr(importlib.import_module("evrctl.tasks.jump_phases.calibrate"),
+                        "LANDING_WATCH_MARGIN", 10.0)
     body = foreign_body(100048)
     with MujocoJumper(distance=2.263566442686866, tau=0.06588818550609868, resolution=200,
                       gravity=8.311458568944717, gain=1.3665970106819891, render="projected",
                       quantization_offset=0.022220027950808463, seed=0,
                       **body) as plant:  # type: ignore[arg-type]
         res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=0))
-    assert len(res.hops) == 2
-    assert res.hops[0].landing_height == pytest.approx(0.19, abs=0.02)
-    assert math.isnan(res.hops[1].landing_height)
-    assert res.outcome is not None and abs(res.outcome.aim_error) <= 0.01  # type: ignore[arg-type]
+    assert res.hops and all(math.isnan(h.landing_height) for h in res.hops)
+    assert res.status == "landed", (res.status, res.message)
+    assert abs(res.outcome.aim_error) <= 0.03  # type: ignore[union-attr,arg-type]
 
 
 def test_planned_speed_is_the_secant_of_two_hops_on_the_same_push() -> None:
@@ -636,93 +639,131 @@ def test_jump_refuses_bad_landing_tolerances_before_the_plant_moves() -> None:
 
 
 def test_a_contradicted_model_hops_until_the_push_is_calibrated() -> None:
-    # hidden configuration (3.71 m/s^2, gain 1.63, lag 0.196 s, 5 m): the identification
-    # is contradicted (distance 600 % off), so the push is shaped on a wrong actuator
-    # model and its speed is far from proportional to the planned one. Three hops
-    # shortened the push each time and the launch, scaled from the last and on a push
-    # shortened once more that no hop had measured, landed 13.2 % long; now the hops go
-    # on until the correction is within 2 % and the launch keeps a measured push
-    with MujocoJumper(distance=5.009402893591539, tau=0.1961765079891735, resolution=200,
-                      gravity=3.71, gain=1.6330651361461463, render="projected",
-                      quantization_offset=0.07875850332350254, seed=1) as plant:
-        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=1))
+    # hidden configuration (1.62 m/s^2, gain 1.64, lag 0.16 s, 5.4 m): the identification
+    # is contradicted (its halves disagree; the hop's g/d puts the distance 17x off), so
+    # the push is shaped on a wrong actuator model and its speed is far from proportional
+    # to the planned one (first correction x4.5). The hops go on until the correction is
+    # within 2 % and the launch keeps the push they measured
+    with MujocoJumper(distance=5.440591603295899, tau=0.16129347142086622, resolution=200,
+                      gravity=1.62, gain=1.6441653785037889, render="projected",
+                      quantization_offset=-0.07737160357521877, seed=0) as plant:
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=0))
     assert res.model_mismatch and res.status == "landed", (res.status, res.message)
-    assert len(res.hops) > 3 and abs(res.hops[-1].correction - 1.0) <= jp.SUSPECT_HOP_BAND
+    assert len(res.hops) >= 3 and res.hops[0].correction > 1.0 + jp.FAR_CORRECTION
+    assert abs(res.hops[-1].correction - 1.0) <= jp.SUSPECT_HOP_BAND
     assert res.launch["stroke"] == res.hops[-1].push_stroke
-    assert abs(res.outcome.aim_error) <= 0.05  # type: ignore[union-attr,arg-type]
+    assert abs(res.outcome.aim_error) <= 3.0 * res.launch["aim_std"]  # type: ignore[union-attr,arg-type]
+
+
+def _hop(v_plan: float, speed: float) -> jp.HopMeasurement:
+    cov = ((0.0, 0.0, 0.0), (0.0, 1e-6, 0.0), (0.0, 0.0, 0.0))
+    return jp.HopMeasurement(v_plan, 0.0, speed, 0.1, 3.0, 0.0, 40, 1.0, fit_cov=cov,
+                             push_stroke=2.0)
 
 
 def test_hops_that_disagree_on_the_scaling_say_how_uncertain_the_landing_is() -> None:
-    # hidden configuration (1.62 m/s^2, gain 1.94, lag 0.19 s, 5.2 m): three hops with
-    # corrections 1.71, 1.20, 0.75 (the delivered speed far from proportional to the
-    # planned one), then a fourth that leaves the image. The launch planned on the
-    # secant of the last two lands 26 % short; scaling the last hop alone would have
-    # asked for 12 % less speed. The predicted landing's 1-sigma says so (it claimed
-    # 2.4 % before the two ways to scale were compared), and so does a finding
-    with MujocoJumper(distance=5.163220738266989, tau=0.18935491537443416, resolution=200,
-                      gravity=1.62, gain=1.938242115405352, render="projected",
-                      quantization_offset=0.07833591492627268, seed=0) as plant:
-        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=0))
-    assert res.launched and res.outcome is not None and res.outcome.aim_error is not None
-    sd = res.launch["aim_std"]
-    assert res.launch["aim_std_scaling"] > 0.05 and abs(res.outcome.aim_error) <= 2.0 * sd
-    assert any(f.kind == "landing_uncertain" for f in res.findings)
-    assert res.u[-1] == 0.0
+    # a push shaped on a contradicted model: the speed answers the plan at 0.15 of
+    # proportional (measured on the hidden configuration, 1.62 m/s^2, 5.4 m: planned
+    # 175 -> 398 gave 0.304 -> 0.332 d/s against 0.69 needed). Scaled from the last hop
+    # alone the launch landed 64 % short with a stated 1-sigma of 3.8 %; the secant of the
+    # last two says proportional scaling is 3.9x off, which the landing's 1-sigma now
+    # carries (and the launch is not made at the default max_aim_std)
+    hops = [_hop(175.39, 0.3036), _hop(398.43, 0.3318)]
+    assert jp.planned_speed(hops, 0.69, affine=True) == jp.planned_speed(hops, 0.69)
+    spread = jp.scaling_spread(hops, 0.69, suspect=True)
+    assert spread > 0.7
+    assert jp.scaling_spread(hops, 0.69, suspect=False) == 0.0
+    th = math.radians(20.0)
+    sd = jp.landing_std(0.3, 0.02, 0.09, th, 0.0, axis_std=0.0, scaling_rel=spread)
+    assert sd["scaling"] > 0.5 and sd["total"] > 0.5
+    # proportional hops: no spread; a speed that fell as the plan rose: unknown
+    assert jp.scaling_spread([_hop(30.0, 1.5), _hop(60.0, 3.0)], 2.0, suspect=True) < 1e-12
+    assert jp.scaling_spread([_hop(30.0, 1.5), _hop(60.0, 1.2)], 2.0,
+                             suspect=True) == math.inf
 
 
 def test_a_launch_whose_landing_cannot_be_predicted_is_not_made() -> None:
-    # hidden configuration (1.62 m/s^2, gain 1.90, lag 0.18 s, 3.9 m): the body barely
-    # leaves the ground in three hops (g/d measured 0.02-0.08 +- 0.12 against 0.41), so
-    # the predicted landing's 1-sigma is several distances: it jumped and landed 389 %
-    # long. Now it stays on the edge (status uncertain, a zero command last); with
-    # max_aim_std=None it jumps as before
-    kw: dict[str, Any] = dict(distance=3.930615324063664, tau=0.17770452510866339,
-                              resolution=200, gravity=1.62, gain=1.9048553879563888,
-                              render="projected", quantization_offset=0.289154623705146,
-                              seed=1)
+    # foreign body 300047 at 100 px (1.54 m): two hops that converge (corrections 1.09,
+    # 1.02) but whose parabolas are seen in so few coarse frames that the landing's
+    # 1-sigma is a whole distance. The task stays on the edge (status uncertain, a zero
+    # command last); with max_aim_std=None it jumps
+    kw: dict[str, Any] = dict(distance=1.5408626225292856, tau=0.1620290578474757,
+                              resolution=100, gravity=10.764496128353363,
+                              gain=1.7927314064445161, render="projected",
+                              quantization_offset=-0.0987995046980309, seed=2,
+                              **foreign_body(300047))
     with MujocoJumper(**kw) as plant:
-        res = task.jump(plant, oscillation_time=10.0, seed=1)
+        res = task.jump(plant, oscillation_time=15.0, seed=2)
     assert res.status == "uncertain" and not res.launched, (res.status, res.message)
     assert res.launch["aim_std"] > 0.5 and "not launched" in res.message
     assert res.plan is None and res.u[-1] == 0.0
     assert any(f.kind == "landing_uncertain" for f in res.findings)
     with MujocoJumper(**kw) as plant:
-        assert task.jump(plant, oscillation_time=10.0, seed=1, max_aim_std=None).launched
+        assert task.jump(plant, oscillation_time=15.0, seed=2, max_aim_std=None).launched
 
 
 def test_a_preload_that_lifts_the_body_is_a_model_mismatch() -> None:
-    # the issue's hidden configuration (1.62 m/s^2, gain 2, lag 0.15 s, 5.8 m): the weak
-    # oscillation left g/b 15 % too large with a 1-sigma of 0.1 %. The pre-load at 0.98
-    # of that weight floated the seated body 40 % of its stroke up, and the hop planned
-    # on it missed the platform by 87 %. Now no push is planned on it: the task stops
-    # with status model_mismatch, says why, and ends with a zero command
-    with MujocoJumper(distance=5.839630949623232, tau=0.15073531524826847, resolution=200,
-                      gravity=1.62, gain=1.9905975200331723, render="projected",
-                      quantization_offset=-0.00342830620114698, seed=1) as plant:
-        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=1))
+    # foreign body 400079 at 100 px (lag 0.19 s, gain 1.87): the weak oscillation left
+    # g/b too large, and the pre-load at 0.98 of that weight floated the seated body 95 %
+    # of its stroke up before the first hop. No push is planned on that model: the task
+    # stops with status model_mismatch, says why, and ends with a zero command
+    from evrctl.tasks.jump_phases.calibrate import PRELOAD_RISE_LIMIT, _is_lift
+
+    with MujocoJumper(distance=2.5112710842903407, tau=0.18733318256338222, resolution=100,
+                      gravity=13.570595171222745, gain=1.868591775879713, render="projected",
+                      quantization_offset=-0.30191402580434257, seed=2,
+                      **foreign_body(400079)) as plant:
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=2))
     assert res.status == "model_mismatch", (res.status, res.message)
     assert "lifted the seated body" in res.message
-    assert any(f.kind == "model_mismatch" and "pre-load" in f.message for f in res.findings)
+    lifts = [f for f in res.findings if _is_lift(f)]
+    assert len(lifts) == 1 and lifts[0].kind == "model_mismatch" and "pre-load" in lifts[0].message
+    pct = float(lifts[0].message.split("(")[1].split(" %")[0])  # "... (95 % of the stroke)"
+    assert pct > 100 * PRELOAD_RISE_LIMIT
     assert res.plan is None and res.u[-1] == 0.0
 
 
-def test_a_slow_preload_lift_is_a_finding_even_when_the_body_is_lost_later() -> None:
-    # the hidden configuration at 4.6 m: g/b 3.9 % too large with a 1-sigma of 0.2 %
-    # (and the distance 6x off). The settle-long pre-load cannot show that at 1.62 m/s^2;
-    # the longer check before the first hop lifts the body by 0.03 d, a finding made at
-    # once. A later hop then throws the body out of view (status lost): the result still
-    # says why, and the hop did not refine the distance
-    from evrctl.tasks.jump_phases.calibrate import PRELOAD_RISE_LIMIT, _is_lift
+class _BlindFrom:
+    """Plant proxy whose camera loses the line from plant time ``t_blind`` on."""
 
-    with MujocoJumper(distance=4.596098864133701, tau=0.15079958647617858, resolution=200,
-                      gravity=1.62, gain=1.756379361631039, render="projected",
-                      quantization_offset=0.10284890524111634, seed=2) as plant:
-        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=2))
-    lifts = [f for f in res.findings if _is_lift(f)]
-    assert len(lifts) == 1 and lifts[0].kind == "model_mismatch", res.findings
-    assert res.status == "lost" and res.u[-1] == 0.0
-    pct = float(lifts[0].message.split("(")[1].split(" %")[0])  # "... (25 % of the stroke)"
-    assert pct > 100 * PRELOAD_RISE_LIMIT
+    def __init__(self, plant: MujocoJumper, t_blind: float) -> None:
+        self._plant, self._t = plant, t_blind
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._plant, name)
+
+    def _blind(self, obs: Observation) -> Observation:
+        if obs.frame_time is not None and obs.frame_time >= self._t:
+            return replace(obs, phi=None, features={}, lost="frame dropped")
+        return obs
+
+    def step(self, u: Any) -> Observation:
+        return self._blind(self._plant.step(u))
+
+    def step_many(self, u: Any, n: int) -> Observation:
+        return self._blind(self._plant.step_many(u, n))
+
+
+def test_findings_made_before_a_later_abort_reach_the_result() -> None:
+    # foreign body 300066 at 100 px: the test hop contradicts the identification (a
+    # model_mismatch finding). A camera that then goes blind during the tilt stops the
+    # task (status lost); the finding made before is still in the result
+    kw: dict[str, Any] = dict(distance=3.6541449474562264, tau=0.19997045424277976,
+                              resolution=100, gravity=10.330574524110874,
+                              gain=1.696311424463811, render="projected",
+                              quantization_offset=0.445521065718931, seed=1,
+                              **foreign_body(300066))
+    with MujocoJumper(**kw) as plant:
+        first = task.jump(plant, oscillation_time=6.0, seed=1)
+    assert first.model_mismatch
+    t_tilt = next(p.t_start for p in first.phases if p.name == "tilt")
+    with MujocoJumper(**kw) as plant:
+        res = task.jump(_BlindFrom(plant, t_tilt + 0.2), oscillation_time=6.0,  # type: ignore[arg-type]
+                        seed=1)
+    assert res.status == "lost" and not res.launched, (res.status, res.message)
+    assert res.model_mismatch and res.u[-1] == 0.0
+    assert [f.message for f in first.findings if f.kind == "model_mismatch"] == \
+        [f.message for f in res.findings if f.kind == "model_mismatch"]
 
 
 def test_the_extension_bump_sees_the_shift_where_the_static_reading_cannot() -> None:
@@ -742,3 +783,115 @@ def test_the_extension_bump_sees_the_shift_where_the_static_reading_cannot() -> 
     l_hat, l_std = bump_shift(p_b, th, E, phi, 1e-4)
     # its 1-sigma (here mostly the 0.1 deg tilt accuracy) is finite and well below l
     assert abs(l_hat - l_true) < 1e-6 and l_std < 0.5 * l_true
+
+
+# --------------------------------------------------------------- coarse images (100 px)
+def _coarse_body(offset: float, seed: int) -> tuple[dict[str, Any], float]:
+    # foreign body 300017 at 3 m and 100 px: a 0.37 m stroke is six pixel steps, and its
+    # soft stop (0.03 s, damping ratio 0.37) bounces the body off its feet
+    body = foreign_body(300017)
+    q = 2.0 * math.tan(math.radians(body["fovy"]) / 2.0) / 100
+    kw = dict(distance=3.0, resolution=100, render="projected", quantization_offset=offset,
+              seed=seed, **body)
+    return kw, q
+
+
+def test_a_climb_that_dips_and_hops_at_its_stop_is_not_taken_for_the_top() -> None:
+    # the climb's loop on the lift's scale dipped by two steps and climbed again: equal
+    # medians read as the top at a third of the stroke. Then, at the stop, the body hopped
+    # and the apex (8 steps for a stroke of 6) was the most frequent reading. Now the top
+    # is where the body is held at its highest with its feet on the ground
+    kw, q = _coarse_body(0.40190664157751577, 2)
+    with MujocoJumper(**kw) as plant:
+        res = task.jump(plant, oscillation_time=10.0, seed=2)
+    assert res.stroke == pytest.approx(kw["stroke"] / 3.0, abs=1.01 * q), res.stroke
+    assert res.u[-1] == 0.0
+
+
+def test_on_a_coarse_image_the_oscillation_spans_four_pixel_steps() -> None:
+    # the default amplitude (an eighth of the stroke) swung the line over 1.5 steps:
+    # "not exciting" (relative 1-sigma 0.88). Raised to four steps (capped at a quarter
+    # of the stroke) it measures the distance and the task lands
+    from evrctl.tasks.jump_phases.identify import MIN_SWING_STEPS
+
+    kw, q = _coarse_body(-0.33195829616724204, 0)
+    with MujocoJumper(**kw) as plant:
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=0))
+    assert res.status == "landed", (res.status, res.message)
+    A = res.rounds[0].amplitude
+    assert A >= min(0.5 * MIN_SWING_STEPS * q, 0.25 * res.stroke) * 0.999
+    assert A > res.stroke / 8.0 * 1.5
+    assert res.outcome is not None and res.outcome.truth is not None
+    assert abs(res.estimate.distance / res.outcome.truth["d_embodied"] - 1.0) < 0.03
+
+
+def test_a_body_that_tips_over_in_the_tilted_extension_ends_the_task() -> None:
+    # foreign body 300067 (short feet, a 0.57 m stroke, 1.16 m gap): the tilted replay of
+    # the upright extension moved its centre of mass past its toes. Left to run, the
+    # replay pushed the falling body onto the landing platform and the task went on (it
+    # then reported "lost", or planned a launch on a body lying on the ground). The
+    # replay now stops when the reading leaves the rigid prediction; the body still falls
+    # (the tip starts below a pixel step), and the task ends there: status "fell"
+    with MujocoJumper(distance=1.1590890245752654, tau=0.1382439733783688, resolution=100,
+                      gravity=14.220631828251078, gain=1.834341269196477, render="projected",
+                      quantization_offset=-0.30762480510330836, seed=1,
+                      **foreign_body(300067)) as plant:
+        res = task.jump(plant, oscillation_time=6.0, seed=1)
+    assert res.status == "fell", (res.status, res.message)
+    assert "tipped over its toes" in res.message and not res.launched
+    assert res.plan is None and res.u[-1] == 0.0
+
+
+def test_the_tip_guard_follows_a_rigid_tilted_extension() -> None:
+    from evrctl.tasks.jump_phases.tilt import ExtensionBump, _tip_guard
+
+    th = math.radians(20.0)
+    off = np.linspace(0.0, 2.0, 121)
+    h = 0.1 * np.sin(np.pi * off / 2.0) ** 2  # the upright rise (multiples of d)
+    bump = ExtensionBump(((1.0, 10),), off, h, 0.1, 0.2)
+
+    class _Rec:  # the guard reads the recent frames (their pixel lattice) and the plant
+        def __init__(self) -> None:
+            self.f_phi = list(np.round(np.linspace(0.0, 0.3, 300), 2))
+            self.plant = None
+
+    phi_t = -0.15
+    guard = _tip_guard(bump, math.cos(th), th, phi_t, 1e-4, _Rec())  # type: ignore[arg-type]
+    s, c = math.sin(th), math.cos(th)
+    T0 = math.tan(math.atan(phi_t) + th)
+    E = math.cos(th) * h
+    rigid = np.tan(np.arctan((T0 + E * c) / (1.0 - E * s)) - th)
+    assert all(guard(o, p) for o, p in zip(off, rigid, strict=True))
+    # a body pitching forward reads lower: four pixel steps (0.01 each) below is a tip
+    assert not guard(off[60], rigid[60] - 0.04) and guard(off[60], rigid[60] - 0.02)
+    # a camera far above the ankle rises faster than the prediction: no tip
+    assert guard(off[60], rigid[60] + 0.2 * E[60])
+
+
+#: Hidden-configuration runs (our jumper; weak gravity, a large gain, a slow lag) whose
+#: climb bounced off the top stop: vision read the apex of a hop off the feet as the top,
+#: the stroke 14-45 % too long (0.14 d for 0.097), and the oscillation, the pre-load and
+#: the pushes planned on it failed in turn (status model_mismatch, uncertain, lost, or a
+#: landing 13-26 % off). The top is now read with the feet on the ground.
+HOP_AT_THE_TOP = [
+    (5.163220738266989, 0.18935491537443416, 1.62, 1.938242115405352, 0.07833591492627268, 0),
+    (3.930615324063664, 0.17770452510866339, 1.62, 1.9048553879563888, 0.289154623705146, 1),
+    (5.839630949623232, 0.15073531524826847, 1.62, 1.9905975200331723, -0.00342830620114698, 1),
+    (4.596098864133701, 0.15079958647617858, 1.62, 1.756379361631039, 0.10284890524111634, 2),
+    (5.009402893591539, 0.1961765079891735, 3.71, 1.6330651361461463, 0.07875850332350254, 1),
+]
+
+
+@pytest.mark.parametrize(("distance", "tau", "gravity", "gain", "offset", "seed"),
+                         HOP_AT_THE_TOP)
+def test_a_hop_off_the_feet_at_the_top_of_the_stroke_is_not_its_top(
+        distance: float, tau: float, gravity: float, gain: float, offset: float,
+        seed: int) -> None:
+    with MujocoJumper(distance=distance, tau=tau, resolution=200, gravity=gravity, gain=gain,
+                      render="projected", quantization_offset=offset, seed=seed) as plant:
+        res = task.evaluate_jump(task.jump(plant, oscillation_time=10.0, seed=seed))
+    step = 2.0 * math.tan(math.radians(90.0) / 2.0) / 200  # the default 90 deg field of view
+    assert res.stroke is not None and res.stroke <= 0.5 / distance + step
+    assert res.stroke >= 0.5 / distance - 2.5 * step
+    assert res.status == "landed", (res.status, res.message)
+    assert abs(res.outcome.aim_error) <= 0.02  # type: ignore[union-attr,arg-type]

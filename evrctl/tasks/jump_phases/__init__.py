@@ -56,6 +56,7 @@ from evrctl.tasks.jump_phases.calibrate import (
     calibrate,
     fit_flight,
     planned_speed,
+    scaling_spread,
     test_hop,
     timed_hop,
 )
@@ -148,6 +149,7 @@ __all__ = [
     "ramp_fit",
     "read_seat",
     "recheck_stroke",
+    "scaling_spread",
     "seat",
     "test_hop",
     "tilt",

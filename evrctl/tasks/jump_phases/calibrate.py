@@ -37,6 +37,7 @@ if TYPE_CHECKING:
     from evrctl.synthesis.jump import JumpPlan
 
 __all__ = [
+    "BELOW_SEAT",
     "FAR_CORRECTION",
     "HOP_BAND",
     "LANDING_WATCH_MARGIN",
@@ -50,6 +51,7 @@ __all__ = [
     "calibrate",
     "fit_flight",
     "planned_speed",
+    "scaling_spread",
     "test_hop",
     "timed_hop",
 ]
@@ -547,12 +549,27 @@ def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: 
                           source="contact", preload_rise=rise, landing_time=t_on - t_T)
 
 
+#: A body at rest lower than its seat by this fraction of the stroke after a hop is not on
+#: its feet (a soft seat sinks at most 6.6 % under the pre-load; measured: an undamped
+#: body's feet went through the floor on a bounce and it came to rest on its body, half
+#: the stroke low, then "launched" from there and never left the start platform).
+BELOW_SEAT = 0.25
+
+
 def _reseat(rec: Recorder, stroke: StrokeMeasurement, bias: float, kappa: float) -> None:
-    """After a hop that was not followed to the end: land, come to rest, seat, pre-load."""
+    """After a hop that was not followed to the end: land, come to rest, seat, pre-load.
+
+    Raises :class:`Abort` ``"fell"`` when the body comes to rest more than
+    :data:`BELOW_SEAT` of the stroke below its seated reading."""
     S, t_fall = stroke.stroke, math.sqrt(stroke.stroke / kappa)
     wait_still(rec, 0.0, tol=2e-3 * S + 1e-9, still=0.3, max_time=4.0 + 2.0 * t_fall)
-    seat(rec, 0.8 * bias, phi_b=stroke.phi_bottom, tol=0.02 * S, still=max(0.4, 1.8 * t_fall),
-         max_time=2.0 + 4.0 * t_fall)
+    seated = seat(rec, 0.8 * bias, phi_b=stroke.phi_bottom, tol=0.02 * S,
+                  still=max(0.4, 1.8 * t_fall), max_time=2.0 + 4.0 * t_fall)
+    low = stroke.phi_bottom - rec.last_phi
+    if not seated and math.isfinite(low) and low > BELOW_SEAT * S:
+        raise Abort("fell", f"after the test hop the body came to rest {low:.3g} d "
+                    f"({100 * low / S:.0f} % of the stroke) below its seat: it is not on "
+                    f"its feet; nothing more is tried")
     rec.hold(0.98 * bias, 0.3)
 
 
@@ -621,7 +638,7 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
 
 
 def planned_speed(hops: Sequence[HopMeasurement], speed_needed: float, *,
-                  affine: bool = False) -> float:
+                  affine: bool = False, bounded: bool = True) -> float:
     """The planned (embodied) launch speed that gives ``speed_needed`` (``d``/s).
 
     Proportional through the last hop (``v_plan * speed_needed / speed``): a push shaped
@@ -630,7 +647,9 @@ def planned_speed(hops: Sequence[HopMeasurement], speed_needed: float, *,
     measured speed is taken affine in the planned one through the last two hops, when
     they planned the same push, their speeds differ by more than 5 times their
     combined 1-sigma (``fit_cov``) and the slope is within 0.3-3 times the last hop's
-    speed per planned speed; else proportional.
+    speed per planned speed; else proportional. ``bounded=False`` drops that slope range
+    (the secant whatever its slope; infinite when the speed fell as the plan rose): how
+    far the two hops say proportional scaling could be off.
 
     Raises
     ------
@@ -644,6 +663,11 @@ def planned_speed(hops: Sequence[HopMeasurement], speed_needed: float, *,
     >>> b = HopMeasurement(20.0, 0.0, 1.2, 0.1, 3.0, 0.0, 40, 1.0, fit_cov=cov, push_stroke=2.0)
     >>> round(planned_speed([a, b], 1.0, affine=True), 6), round(planned_speed([a, b], 1.0), 6)
     (13.333333, 16.666667)
+    >>> c = HopMeasurement(60.0, 0.0, 1.6, 0.1, 3.0, 0.0, 40, 1.0, fit_cov=cov, push_stroke=2.0)
+    >>> planned_speed([a, c], 2.0, affine=True) == planned_speed([a, c], 2.0)  # 0.1 k
+    True
+    >>> round(planned_speed([a, c], 2.0, affine=True, bounded=False), 3)
+    180.0
     """
     h = hops[-1]
     if not (h.speed > 0 and h.v_plan > 0 and math.isfinite(h.speed * h.v_plan)):
@@ -661,9 +685,40 @@ def planned_speed(hops: Sequence[HopMeasurement], speed_needed: float, *,
             and abs(ds) > 5.0 * s_ds):
         return prop
     slope, k = ds / dv, h.speed / h.v_plan
+    if not bounded:
+        return h.v_plan + (speed_needed - h.speed) / slope if slope > 0 else math.inf
     if not 0.3 * k <= slope <= 3.0 * k:
         return prop
     return h.v_plan + (speed_needed - h.speed) / slope
+
+
+def scaling_spread(hops: Sequence[HopMeasurement], speed_needed: float, *,
+                   suspect: bool) -> float:
+    """How far the ways to scale the hops to ``speed_needed`` disagree (relative).
+
+    The launch's planned speed (:func:`planned_speed`, affine when ``suspect``) against
+    the last hop scaled alone and, for a ``suspect`` push, against the secant of the last
+    two hops whatever its slope (``bounded=False``): a push that barely answers the plan
+    (measured: 0.15 of proportional on the hidden configuration) landed 64 % short on
+    the last hop alone, which the slope range had kept. Infinite when a way to scale
+    gives no positive speed (the speed fell as the plan rose). Enters the landing's
+    1-sigma as its ``"scaling"`` part (:func:`~evrctl.tasks.jump_phases.landing_std`).
+
+    Examples
+    --------
+    >>> cov = ((0.0, 0.0, 0.0), (0.0, 1e-6, 0.0), (0.0, 0.0, 0.0))
+    >>> a = HopMeasurement(30.0, 0.0, 1.5, 0.1, 3.0, 0.0, 40, 1.0, fit_cov=cov, push_stroke=2.0)
+    >>> c = HopMeasurement(60.0, 0.0, 1.6, 0.1, 3.0, 0.0, 40, 1.0, fit_cov=cov, push_stroke=2.0)
+    >>> scaling_spread([a, c], 2.0, suspect=False)
+    0.0
+    >>> round(scaling_spread([a, c], 2.0, suspect=True), 3)  # 75 against the secant's 180
+    0.583
+    """
+    v_plan = planned_speed(hops, speed_needed, affine=suspect)
+    alt = [planned_speed(hops, speed_needed)]
+    if suspect:
+        alt.append(planned_speed(hops, speed_needed, affine=True, bounded=False))
+    return max(abs(v_plan / a - 1.0) if 0 < a < math.inf else math.inf for a in alt)
 
 
 def _hops(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement,

@@ -33,6 +33,7 @@ if TYPE_CHECKING:
     from evrctl.identification.impulse import ImpulseEstimate
 
 __all__ = [
+    "MIN_SWING_STEPS",
     "STOP_MARGIN",
     "AdaptiveRound",
     "Finding",
@@ -50,6 +51,11 @@ FloatArray = NDArray[np.float64]
 
 #: Fraction of the stroke: a reading this close to either end is taken as sitting on a stop.
 STOP_MARGIN = 0.05
+#: Peak-to-peak swing of the oscillation in pixel steps that its amplitude is raised to
+#: (up to a quarter of the usable stroke) when the readings are quantised: measured, at
+#: 100 px a stroke of six steps oscillated over 1.5 steps and the identification was
+#: "not exciting" (relative 1-sigma 0.88); over three steps it measured ``d`` to 0.1 %.
+MIN_SWING_STEPS = 4.0
 
 
 @dataclass(frozen=True)
@@ -308,12 +314,14 @@ def measure(rec: Recorder, ctl: Tracker, stroke: StrokeMeasurement, lift_r: Lift
     rec.begin("oscillation")
     phi_b = stroke.phi_bottom
     t_s = rec.t
-    osc = _first_oscillation(stroke, lift_r, frequency, amplitude, t_s)
+    q = _quantum(rec.frames()[1], rec.plant)
+    osc = _first_oscillation(stroke, lift_r, frequency, amplitude, t_s, q)
     t_pre = min(3.0, 0.5 * duration)
     track(rec, ctl, osc, t_pre, phi_b=phi_b)
     tau_hat = _preliminary_retune(rec, ctl, t_s, model, stroke)
     track(rec, ctl, osc, duration - t_pre, phi_b=phi_b)
-    rounds = _Rounds(rec, ctl, osc, stroke, model, duration, tau_hat, t_fit=t_s, t_r=t_s)
+    rounds = _Rounds(rec, ctl, osc, stroke, model, duration, tau_hat, t_fit=t_s, t_r=t_s,
+                     min_amplitude=_swing_floor(stroke.usable, q))
     best = rounds.run(max_rounds, target_std)
     rec.end()
     assert best is not None
@@ -328,9 +336,24 @@ def measure(rec: Recorder, ctl: Tracker, stroke: StrokeMeasurement, lift_r: Lift
     return Identification(best, tuple(rounds.rounds), tuple(findings), swing, q)
 
 
+def _swing_floor(usable: float, quantum: float | None) -> float:
+    """Smallest amplitude: :data:`MIN_SWING_STEPS` pixel steps peak to peak, at most a
+    quarter of the usable stroke (0 when the readings show no pixel lattice)."""
+    if quantum is None or not (quantum > 0 and math.isfinite(quantum)):
+        return 0.0
+    return min(0.5 * MIN_SWING_STEPS * quantum, 0.25 * usable)
+
+
 def _first_oscillation(stroke: StrokeMeasurement, lift_r: LiftEstimate, frequency: float,
-                       amplitude: float, t0: float) -> Oscillator:
-    """The first oscillation, planned for half of the lift's ``g/d``: no leg pulls."""
+                       amplitude: float, t0: float, quantum: float | None = None) -> Oscillator:
+    """The first oscillation, planned for half of the lift's ``g/d``: no leg pulls.
+
+    Its amplitude is ``amplitude`` times the usable stroke (weak gravity: at a lower
+    frequency, then smaller), then raised on a coarse image towards the swing floor
+    (:data:`MIN_SWING_STEPS` steps of ``quantum``, at most a quarter of the usable
+    stroke) as far as the acceleration limit allows at that frequency: the floor never
+    slows the oscillation (measured: raising the amplitude first at 1.62 m/s^2 slowed
+    it to 0.25 Hz, where the limit left less amplitude than before)."""
     usable = stroke.usable
     kappa = lift_r.kappa / 2.0
     omega = 2.0 * math.pi * frequency
@@ -339,6 +362,7 @@ def _first_oscillation(stroke: StrokeMeasurement, lift_r: LiftEstimate, frequenc
     if A > lim:  # weak gravity: slow down first, then shrink
         omega = max(math.sqrt(0.5 * kappa / A), 2.0 * math.pi * 0.25)
         A = min(A, oscillation_limit(kappa, omega, usable, 0.5))
+    A = max(A, min(_swing_floor(usable, quantum), oscillation_limit(kappa, omega, usable, 0.5)))
     return Oscillator(stroke.mid, A, omega, t0)
 
 
@@ -372,6 +396,7 @@ class _Rounds:
     tau_hat: float  # the lag to assume when a fit has none
     t_fit: float  # start of the record fitted (the first oscillation or a gentler one)
     t_r: float  # start of the current round
+    min_amplitude: float = 0.0  # the swing floor on a coarse image (see _swing_floor)
     rounds: list[AdaptiveRound] = field(default_factory=list)
     best: ImpulseEstimate | None = None
 
@@ -427,7 +452,7 @@ class _Rounds:
         """Retune and run a more vigorous round (within a sixth of the stroke, no pull)."""
         osc, ctl, usable = self.osc, self.ctl, self.stroke.usable
         kap = est.g_over_b / est.distance
-        osc.amplitude = min(1.5 * osc.amplitude, usable / 6.0,
+        osc.amplitude = min(1.5 * osc.amplitude, max(usable / 6.0, self.min_amplitude),
                             oscillation_limit(kap, osc.omega, usable, 0.6))
         tau = float(est.tau or self.tau_hat)
         ctl.retune(est.distance, est.g_over_b, tau, ctl.omega,

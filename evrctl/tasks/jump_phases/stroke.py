@@ -82,10 +82,43 @@ def bandwidth(kappa: float, stroke: float, c: float) -> float:
 
 
 def _top_by_vision(hist: list[tuple[float, float]], t: float) -> bool:
-    """The reference runs away from a body that no longer rises (on average)."""
+    """The reference runs away from a body that no longer rises: neither on average nor
+    at its highest over the last 0.25 s against the 0.25 s before.
+
+    The highest reading matters on a coarse image: a body that dipped and climbs again
+    at one pixel step per window has equal medians, but it is above its earlier highest
+    (measured: 100 px, 2 cm per step at 3 m, a dip at the start of the climb read as
+    the top at a third of the stroke, and the identification then failed at the stop).
+    The body must also be held near the highest reading of the climb (within 0.01 or
+    1.5 pixel steps): a loop that overshoots and falls back stops rising too (measured
+    on the same body: a fall from 0.12 to 0.06 read as the top).
+
+    Examples
+    --------
+    >>> stalled = [(0.01 * k, 0.1) for k in range(50)]
+    >>> dip = [0.04] * 5 + [0.02] * 35 + [0.04] * 8 + [0.06] * 2  # equal medians
+    >>> climb = [(0.01 * k, v) for k, v in enumerate(dip)]
+    >>> over = [0.02 * min(k // 2, 6) for k in range(24)] + [0.1, 0.08] + [0.06] * 34
+    >>> fell = [(0.01 * k - 0.1, v) for k, v in enumerate(over)]  # overshoot, fall back
+    >>> _top_by_vision(stalled, 0.49), _top_by_vision(climb, 0.49), _top_by_vision(fell, 0.49)
+    (True, False, False)
+    """
     recent = [v for (tt, v) in hist if tt > t - 0.25]
     before = [v for (tt, v) in hist if t - 0.5 < tt <= t - 0.25]
-    return bool(before) and float(np.median(recent)) <= float(np.median(before)) + 0.005
+    if not (before and recent):
+        return False
+    med = float(np.median(recent))
+    if not (med <= float(np.median(before)) + 0.005 and max(recent) <= max(before) + 0.005):
+        return False
+    # held at its highest: a loop that overshoots and falls back also stops rising
+    return med >= max(v for _, v in hist) - max(0.01, 1.5 * _step(hist))
+
+
+def _step(hist: list[tuple[float, float]]) -> float:
+    """Smallest step between the distinct readings of the last 240 frames (a pixel step
+    of a quantised image; 0 when fewer than two values were seen)."""
+    steps = np.diff(np.unique(np.round([v for _, v in hist[-240:]], 9)))
+    return float(steps.min()) if steps.size else 0.0
 
 
 #: With leg sensing, vision's top is taken only from this leg extension up: below it the
@@ -108,7 +141,12 @@ def _climb_top(rec: Recorder, hist: list[tuple[float, float]], legs: list[tuple[
             return "legs"
         if ext < LEGS_NOT_AT_TOP:  # the legs say the body stalled short of its stop
             return ""
-    if ref - y < 0.03 or t - t_c < 0.6 or y < y0 + 0.03:
+    # risen by 0.03 d, or after 1.5 s by two pixel steps: at 8 m the whole stroke is
+    # 0.0625 d and the climb starts 0.02-0.03 below its top (measured: no top found
+    # within 20 s once a hop off the feet no longer counted as the top)
+    if ref - y < 0.03 or t - t_c < 0.6:
+        return ""
+    if y < y0 + 0.03 - 1e-6 and (t - t_c < 1.5 or y < y0 + 2.0 * _step(hist) - 1e-6):
         return ""
     return "vision" if _top_by_vision(hist, t) else ""
 
@@ -141,11 +179,25 @@ def find_stroke(rec: Recorder, ctl: Tracker, seat_r: SeatReading, lift_r: LiftEs
     legs: list[tuple[float, float]] = []  # (extension, reading) pairs
     found = {"how": ""}
     t_lost: list[float] = []
+    # a body that hits a soft, bouncy stop fast leaves the ground: the apex of that hop
+    # is no top (measured at 100 px: it read 8 pixel steps for a stroke of 6), so frames
+    # off its feet are left out and the top is read with the feet down for 0.3 s (a
+    # plant that never reports contact: every frame counts)
+    feet = {"seen": False, "off": -math.inf}
+    off_feet: list[float] = []
 
     def climb(t: float) -> tuple[float, float, float, float]:
         return y0 + v_c * (t - t_c), v_c, 0.0, 0.0
 
     def at_top(t: float, y: float | None) -> bool:
+        obs = rec.last_obs
+        if obs is not None and obs.contact:
+            feet["seen"] = True
+        elif feet["seen"]:
+            feet["off"] = t
+            if obs is not None and obs.frame_time is not None:
+                off_feet.append(float(obs.frame_time))
+            return False
         if y is None:  # a lost frame
             t_lost.append(t)
             climbed = bool(hist) and max(v for _, v in hist) >= y0 + 0.03
@@ -156,7 +208,8 @@ def find_stroke(rec: Recorder, ctl: Tracker, seat_r: SeatReading, lift_r: LiftEs
                 raise Abort("lost", f"target lost during 'stroke' at t = {t:.3f} s "
                             f"({rec.lost_reason})")
             return False
-        found["how"] = _climb_top(rec, hist, legs, t, y, climb(t)[0], t_c, y0)
+        how = _climb_top(rec, hist, legs, t, y, climb(t)[0], t_c, y0)
+        found["how"] = how if t - feet["off"] > 0.3 else ""
         return bool(found["how"])
 
     rec.watch_dropout = False
@@ -171,7 +224,7 @@ def find_stroke(rec: Recorder, ctl: Tracker, seat_r: SeatReading, lift_r: LiftEs
             stroke, method = full, "legs"
     else:
         full = _stroke_from_legs(legs) if found["how"] == "legs" else None
-        stroke = full if full is not None else _top_reading(rec) - phi_b
+        stroke = full if full is not None else _top_reading(rec, off_feet) - phi_b
         usable, method = stroke, found["how"]
         ctl.reset(lift_r.hover)
     if not (stroke > 0 and usable > 0):
@@ -288,11 +341,16 @@ def _sink_into_view(rec: Recorder, ctl: Tracker, bound: float) -> None:
     ctl.reset(0.9 * ctl.hover)
 
 
-def _top_reading(rec: Recorder) -> float:
+def _top_reading(rec: Recorder, off_feet: list[float] | None = None) -> float:
     """The reading at the top: pushed against its stop the body rests there (the most
     frequent reading of the last 0.6 s, when one repeats) or bounces off it (then the
-    upper quartile: a light body hops at its stop, a heavy leg is dragged up)."""
-    _, p_top = rec.frames_between(rec.t - 0.6, rec.t)
+    upper quartile: a light body hops at its stop, a heavy leg is dragged up). Frames at
+    the times ``off_feet`` (the body off the ground) are left out."""
+    t_top, p_top = rec.frames_between(rec.t - 0.6, rec.t)
+    if off_feet:
+        keep = ~np.isin(np.round(t_top, 9), np.round(np.asarray(off_feet), 9))
+        if keep.any():
+            p_top = p_top[keep]
     if p_top.size == 0:
         raise Abort("no top", "no usable frame at the top of the stroke")
     vals, counts = np.unique(np.round(p_top, 5), return_counts=True)

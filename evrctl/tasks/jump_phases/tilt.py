@@ -15,6 +15,7 @@ finding.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +23,7 @@ from numpy.typing import NDArray
 
 from evrctl._results import ResultDisplay
 from evrctl.tasks.jump_phases.control import Tracker, min_jerk, seat, track, wait_still
-from evrctl.tasks.jump_phases.driver import Recorder
+from evrctl.tasks.jump_phases.driver import Abort, Recorder
 from evrctl.tasks.jump_phases.identify import Finding
 from evrctl.tasks.jump_phases.stroke import StrokeMeasurement
 
@@ -31,6 +32,7 @@ __all__ = [
     "EXTENSION_SCALE_ACCURACY",
     "MAX_TILT_STD",
     "TILT_ACCURACY",
+    "TIP_STEPS",
     "ExtensionBump",
     "TiltMeasurement",
     "bump_shift",
@@ -67,6 +69,11 @@ class TiltMeasurement(ResultDisplay):
         ``"vision"`` (the static readings before and after the tilt),
         ``"vision+extension"`` (combined with the tilted replay of an upright extension,
         :func:`bump_shift`), ``"declared"`` (the plant's ``tilt_axis_height``) or ``"none"``.
+    angle : float
+        The launch tilt (rad).
+    note : str
+        Why the tilted extension was not used, when it was tried and discarded (``""``
+        otherwise), e.g. the body tipped over its toes.
 
     Examples
     --------
@@ -80,6 +87,7 @@ class TiltMeasurement(ResultDisplay):
     phi_tilted: float
     source: str
     angle: float
+    note: str = ""
 
     @property
     def forward(self) -> float:
@@ -95,7 +103,7 @@ class TiltMeasurement(ResultDisplay):
         """JSON-safe dictionary."""
         return {"axis_height": self.axis_height, "axis_height_std": self.axis_height_std,
                 "phi_tilted": self.phi_tilted, "source": self.source,
-                "forward": self.forward, "drop": self.drop}
+                "forward": self.forward, "drop": self.drop, "note": self.note}
 
 
 def tilt_shift(phi_b: float, phi_t: float, theta: float) -> tuple[float, float]:
@@ -189,16 +197,30 @@ def record_bump(rec: Recorder, ctl: Tracker, stroke: StrokeMeasurement, hover: f
     return ExtensionBump(chunks, t - t0, p - phi0, A, phi0)
 
 
-def replay_bump(rec: Recorder, bump: ExtensionBump, scale: float,
-                start: float) -> tuple[FloatArray, FloatArray]:
+def replay_bump(rec: Recorder, bump: ExtensionBump, scale: float, start: float,
+                guard: Callable[[float, float], bool] | None = None) -> tuple[
+                    FloatArray, FloatArray, bool]:
     """Replay the bump's commands times ``scale`` from a frame (``start`` held until it);
-    the frames (time after the start, reading)."""
+    the frames (time after the start, reading) and whether it ran to its end.
+
+    ``guard(offset, reading)`` is asked after every chunk with the newest frame; when it
+    returns False the replay stops at once, the command at zero (the body sinks onto
+    its seat), and the frames so far are returned.
+    """
     rec.to_frame(start)
     t0 = rec.t
+    n_seen = len(rec.f_t)
     for u, n in bump.chunks:
         rec.hold(scale * u, n * rec.dt)
+        if guard is not None and len(rec.f_t) > n_seen:
+            n_seen = len(rec.f_t)
+            ph = rec.f_phi[-1]
+            if math.isfinite(ph) and not guard(rec.f_t[-1] - t0, ph):
+                t, p = rec.frames_between(t0 + 1e-9, rec.t)
+                rec.hold(0.0, 0.3)
+                return t - t0, p, False
     t, p = rec.frames_between(t0 + 1e-9, rec.t)
-    return t - t0, p
+    return t - t0, p, True
 
 
 def bump_shift(phi_b: float, theta: float, ext: FloatArray, phi: FloatArray,
@@ -283,11 +305,30 @@ def _tilted_bump(rec: Recorder, bump: ExtensionBump, stroke: StrokeMeasurement, 
     S = stroke.stroke
     rec.hold(0.98 * bias, settle)  # at rest at 0.98 of the weight, as upright
     scale = bias / hover
-    off, p = replay_bump(rec, bump, scale, 0.98 * bias)
-    rec.hold(0.98 * bias, 0.5)
-    seat(rec, 0.8 * bias, phi_b=phi_t, tol=0.02 * S, still=0.4, max_time=4.0)
-    back = _still_frames(rec, 0.8 * bias, reading_std)
-    if not back.size or abs(float(np.median(back)) - phi_t) > 3.0 * reading_std + 0.01 * S:
+    guard = _tip_guard(bump, scale, theta, phi_t, reading_std, rec)
+    off, p, whole = replay_bump(rec, bump, scale, 0.98 * bias, guard)
+    if whole:
+        rec.hold(0.98 * bias, 0.5)
+    try:
+        seat(rec, 0.8 * bias, phi_b=phi_t, tol=0.02 * S, still=0.4, max_time=4.0)
+        back = _still_frames(rec, 0.8 * bias, reading_std)
+    except Abort as exc:  # the line left the image: the body is not on its seat
+        if exc.status != "lost":
+            raise
+        back = np.zeros(0)
+    home = bool(back.size) and abs(float(np.median(back)) - phi_t) <= \
+        3.0 * reading_std + 0.01 * S
+    if not whole:
+        if not home:
+            raise Abort("fell", "the body tipped over its toes during the tilted extension "
+                        "and did not come back to its tilted seat (the extension was "
+                        "stopped at once): nothing more is tried")
+        return 0.0, math.inf, ("the body began to tip over its toes during the tilted "
+                               "extension (stopped at once; it came back to its seat)")
+    if not home:
+        if not back.size:
+            raise Abort("fell", "the line left the image after the tilted extension and "
+                        "did not come back: the body is not on its tilted seat")
         return 0.0, math.inf, "the body did not return to its tilted seat after the extension"
     h = np.interp(off, bump.offsets, bump.height)
     keep = (off <= bump.offsets[-1]) & (h >= 0.25 * bump.rise)
@@ -295,6 +336,41 @@ def _tilted_bump(rec: Recorder, bump: ExtensionBump, stroke: StrokeMeasurement, 
         return 0.0, math.inf, "too few frames during the tilted extension"
     l_b, s_b = bump_shift(bump.base, theta, scale * h[keep], p[keep], reading_std)
     return l_b, s_b, ""
+
+
+#: Deviation of the tilted extension's reading from the rigid prediction, in pixel steps
+#: (or reading 1-sigmas), at which the replay is stopped: the body is tipping over its
+#: toes. Measured: a body with short feet tipped at 0.2 m of extension, its reading 2
+#: steps below the prediction at 23 deg and 4 at 25 deg; left to run, the replay pushed
+#: it over onto the landing platform. At 100 px (a degree per step) that is too late to
+#: save it (stopped at 26 deg it fell all the same); at 600 px the stop comes near 20.5.
+TIP_STEPS = 2.5
+
+
+def _tip_guard(bump: ExtensionBump, scale: float, theta: float, phi_t: float,
+               reading_std: float, rec: Recorder) -> Callable[[float, float], bool]:
+    """Whether a tilted replay's reading is not below what a rigid body on its ankle stop
+    would read: a body tipping forward pitches down and reads lower.
+
+    The prediction is the tilted reading's change for the upright rise at the same time
+    (scaled by ``scale``) with the camera's shift taken as zero, the smallest rise any
+    shift gives (a camera ``l`` above the ankle rises faster, by about ``0.94 l s`` of
+    the rise: measured, 20 % at ``l`` = 0.5 ``d``, which a two-sided test took for a
+    tip). The tolerance is :data:`TIP_STEPS` pixel steps (at least 4 reading
+    1-sigmas) plus 5 % of the rise for the replay's scale and timing."""
+    from evrctl.tasks.jump_phases.identify import _quantum
+
+    s, c = math.sin(theta), math.cos(theta)
+    T0 = math.tan(math.atan(phi_t) + theta)
+    q = _quantum(np.asarray(rec.f_phi[-600:], dtype=np.float64), rec.plant) or 0.0
+    tol = max(TIP_STEPS * q, 4.0 * reading_std) + 0.05 * scale * bump.rise
+
+    def ok(offset: float, reading: float) -> bool:
+        E = scale * float(np.interp(offset, bump.offsets, bump.height))
+        T = (T0 + E * c) / (1.0 - E * s)
+        return reading >= math.tan(math.atan(T) - theta) - tol
+
+    return ok
 
 
 def _combine(l_vis: float, s_vis: float, l_b: float, s_b: float) -> tuple[float, float, str]:
@@ -386,12 +462,14 @@ def _tilt_result(l_dec: float | None, l_vis: float, s_vis: float, phi_t: float, 
     finding: Finding | None = None
     if l_dec is not None:
         meas = TiltMeasurement(l_dec, 0.02 * l_dec, phi_t, "declared", theta)
+        why = ""
     elif (math.isfinite(l_vis) and s_fwd <= MAX_TILT_STD
           and l_vis <= 4.0 * S + 2.0 * s_vis):
         # vision's value is an unbiased measurement (its 1-sigma covers the quantised
         # readings): used even when it is not significantly above zero, since assuming
         # no shift is a bias of the whole l sin(theta); clipped to the physical range
-        meas = TiltMeasurement(min(max(l_vis, 0.0), 4.0 * S), s_vis, phi_t, source, theta)
+        meas = TiltMeasurement(min(max(l_vis, 0.0), 4.0 * S), s_vis, phi_t, source, theta,
+                               why)
         if s_fwd > 0.03:
             finding = Finding("tilt_unobserved", f"vision resolves the camera's shift by the "
                               f"tilt only coarsely (1-sigma {100 * s_fwd:.1f} % of the "
@@ -399,7 +477,7 @@ def _tilt_result(l_dec: float | None, l_vis: float, s_vis: float, phi_t: float, 
                               f"is coarse): the measured shift is used{note}")
     else:
         # not resolved: no shift assumed (its 1-sigma says how much it could be)
-        meas = TiltMeasurement(0.0, s_vis, phi_t, "none", theta)
+        meas = TiltMeasurement(0.0, s_vis, phi_t, "none", theta, why)
         if s_fwd > 0.03:
             finding = Finding("tilt_unobserved", f"vision cannot resolve the camera's shift "
                               f"by the tilt (1-sigma {100 * s_fwd:.1f} % of "
