@@ -684,18 +684,19 @@ def test_hops_that_disagree_on_the_scaling_say_how_uncertain_the_landing_is() ->
 
 def test_a_launch_whose_landing_cannot_be_predicted_is_not_made() -> None:
     # foreign body 300047 at 100 px (1.54 m): two hops that converge (corrections 1.09,
-    # 1.02) but whose parabolas are seen in so few coarse frames that the landing's
-    # 1-sigma is a whole distance. The task stays on the edge (status uncertain, a zero
-    # command last); with max_aim_std=None it jumps
+    # 0.97) but whose parabolas are seen in so few coarse frames that the landing's
+    # 1-sigma is 42 % of the distance (a whole distance before the identified g/d refined
+    # the hop's). With max_aim_std=0.3 the task stays on the edge (status uncertain, a
+    # zero command last); with max_aim_std=None it jumps
     kw: dict[str, Any] = dict(distance=1.5408626225292856, tau=0.1620290578474757,
                               resolution=100, gravity=10.764496128353363,
                               gain=1.7927314064445161, render="projected",
                               quantization_offset=-0.0987995046980309, seed=2,
                               **foreign_body(300047))
     with MujocoJumper(**kw) as plant:
-        res = task.jump(plant, oscillation_time=15.0, seed=2)
+        res = task.jump(plant, oscillation_time=15.0, seed=2, max_aim_std=0.3)
     assert res.status == "uncertain" and not res.launched, (res.status, res.message)
-    assert res.launch["aim_std"] > 0.5 and "not launched" in res.message
+    assert res.launch["aim_std"] > 0.3 and "not launched" in res.message
     assert res.plan is None and res.u[-1] == 0.0
     assert any(f.kind == "landing_uncertain" for f in res.findings)
     with MujocoJumper(**kw) as plant:
@@ -895,3 +896,24 @@ def test_a_hop_off_the_feet_at_the_top_of_the_stroke_is_not_its_top(
     assert res.stroke >= 0.5 / distance - 2.5 * step
     assert res.status == "landed", (res.status, res.message)
     assert abs(res.outcome.aim_error) <= 0.02  # type: ignore[union-attr,arg-type]
+
+
+def test_the_identified_gravity_refines_a_coarse_hop_and_not_a_sharp_one() -> None:
+    from evrctl.tasks.jump_phases.calibrate import fuse_gravity
+
+    th = math.radians(20.0)
+    cov = ((1e-6, 0.0, 0.0), (0.0, 1e-4, 2e-3), (0.0, 2e-3, 0.09))  # g/d +- 0.3
+    coarse = jp.HopMeasurement(30.0, 0.0, 2.0, 0.1, 3.6, 0.0, 20, 2.0, fit_cov=cov,
+                               gravity_std=0.3, landing_time=1.2)
+    f = fuse_gravity(coarse, 3.3, 0.003, 0.15, th, 0.0)
+    assert f.gravity == pytest.approx(3.3, abs=0.002) and f.gravity_std < 0.011
+    assert f.speed < coarse.speed  # correlated with the curvature: it moves with it
+    s = 1.2
+    assert f.landing_height == pytest.approx(f.push_height + f.speed * s - 0.5 * f.gravity * s * s)
+    assert f.speed_needed == pytest.approx(jp.needed_speed(f.gravity, f.push_height,
+                                                           f.landing_height, th)[0])
+    sharp = replace(coarse, fit_cov=((1e-6, 0.0, 0.0), (0.0, 1e-6, 0.0), (0.0, 0.0, 1e-6)))
+    g = fuse_gravity(sharp, 3.3, 0.05, 0.15, th, 0.0)  # a poor identification: no change
+    assert g.gravity == pytest.approx(3.6, abs=1e-3)
+    timed = replace(coarse, fit_cov=(), source="contact")  # no covariance: unchanged
+    assert fuse_gravity(timed, 3.3, 0.003, 0.15, th, 0.0) is timed

@@ -50,6 +50,7 @@ __all__ = [
     "HopMeasurement",
     "calibrate",
     "fit_flight",
+    "fuse_gravity",
     "planned_speed",
     "scaling_spread",
     "test_hop",
@@ -628,9 +629,21 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
                         math.hypot(float(est.std.g_over_b),
                                    PRELOAD_G_SHARE * float(est.g_over_b)))
             combine = False
+        id_est = est
         est, f = _check_hop(est, last, combine=combine)
         if f is not None:
             findings.append(f)
+        elif combine:  # consistent and trusted: the identified g/d refines the parabola
+            fused = fuse_gravity(last, float(id_est.g_over_b) / float(id_est.distance),
+                                 math.hypot(float(id_est.std.distance) / float(id_est.distance),
+                                            float(id_est.std.g_over_b)
+                                            / float(id_est.g_over_b)),
+                                 S, theta, axis_height)
+            if fused is not last:
+                done[-1] = last = fused
+                kappa, push = last.gravity, last.push_height
+                if math.isfinite(last.landing_height) and 0.2 * S <= last.landing_height <= 2.0 * S:
+                    e_land = last.landing_height
     return Calibration(v_plan, v_id, tuple(done), e_land, kappa, push, est, tuple(findings),
                        suspect)
 
@@ -690,6 +703,53 @@ def planned_speed(hops: Sequence[HopMeasurement], speed_needed: float, *,
     if not 0.3 * k <= slope <= 3.0 * k:
         return prop
     return h.v_plan + (speed_needed - h.speed) / slope
+
+
+def fuse_gravity(hop: HopMeasurement, kappa: float, kappa_rel: float, stroke: float,
+                 theta: float, axis_height: float) -> HopMeasurement:
+    """The hop's parabola refined by an independent ``g/d`` (``kappa``, relative 1-sigma
+    ``kappa_rel``): the linear Gaussian update of ``(push_height, speed, gravity)`` by an
+    observation of ``gravity`` (its covariance ``fit_cov``; the correlated push height and
+    speed move with it), the landing height and the speed needed recomputed on it.
+
+    Both measure the same free flight's curvature ``g/d`` from independent data (the
+    oscillation's dynamics, the hop's parabola): on a coarse image or a short arc the
+    hop's curvature is the poorer one (measured at 100 px: a landing 1-sigma of a whole
+    distance from two hops that had converged, while the identification had ``g/d`` to
+    0.5 %), elsewhere the hop dominates. The hop is returned unchanged when either has no
+    finite 1-sigma (a hop timed by the contact flag has no covariance).
+
+    Examples
+    --------
+    >>> cov = ((1e-6, 0.0, 0.0), (0.0, 1e-4, 2e-3), (0.0, 2e-3, 0.09))
+    >>> h = HopMeasurement(30.0, 0.0, 2.0, 0.1, 3.6, 0.0, 20, 2.0, fit_cov=cov, gravity_std=0.3)
+    >>> f = fuse_gravity(h, 3.3, 0.003, 0.15, math.radians(20.0), 0.0)
+    >>> round(f.gravity, 3), round(f.speed, 4), round(f.gravity_std, 4)  # the speed follows
+    (3.3, 1.9933, 0.0099)
+    """
+    P = np.asarray(hop.fit_cov, dtype=np.float64)
+    var_k = (kappa * kappa_rel) ** 2
+    if not (P.shape == (3, 3) and np.all(np.isfinite(P)) and P[2, 2] > 0
+            and kappa > 0 and math.isfinite(var_k) and var_k > 0):
+        return hop
+    x = np.array([hop.push_height, hop.speed, hop.gravity])
+    gain = P[:, 2] / (P[2, 2] + var_k)
+    x = x + gain * (kappa - x[2])
+    P = P - np.outer(gain, P[2, :])
+    P = 0.5 * (P + P.T)
+    a0, a1, c = (float(v) for v in x)
+    if not (c > 0 and a1 > 0):
+        return hop
+    s_c = hop.landing_time
+    e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c if math.isfinite(s_c) else hop.landing_height
+    e_use = e_land if 0.2 * stroke <= e_land <= 2.0 * stroke else stroke
+    try:
+        v_need, _ = needed_speed(c, a0, e_use, theta, axis_height)
+    except Abort:
+        return hop
+    return replace(hop, push_height=a0, speed=a1, gravity=c, speed_needed=v_need,
+                   landing_height=e_land, gravity_std=math.sqrt(max(float(P[2, 2]), 0.0)),
+                   fit_cov=tuple(tuple(float(v) for v in row) for row in P))
 
 
 def scaling_spread(hops: Sequence[HopMeasurement], speed_needed: float, *,
