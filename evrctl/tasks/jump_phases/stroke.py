@@ -89,9 +89,10 @@ def _top_by_vision(hist: list[tuple[float, float]], t: float) -> bool:
     at one pixel step per window has equal medians, but it is above its earlier highest
     (measured: 100 px, 2 cm per step at 3 m, a dip at the start of the climb read as
     the top at a third of the stroke, and the identification then failed at the stop).
-    The body must also be held near the highest reading of the climb (within 0.01 or
-    1.5 pixel steps): a loop that overshoots and falls back stops rising too (measured
-    on the same body: a fall from 0.12 to 0.06 read as the top).
+    The body must also be held (the last 0.25 s within 0.01 or 1.5 pixel steps) near
+    the highest reading of the climb: a loop that overshoots and falls back stops rising
+    too (measured on the same body: a fall from 0.12 to 0.06 read as the top), and so
+    does one swinging between hops off a bouncy stop (another body: two steps of six).
 
     Examples
     --------
@@ -110,8 +111,10 @@ def _top_by_vision(hist: list[tuple[float, float]], t: float) -> bool:
     med = float(np.median(recent))
     if not (med <= float(np.median(before)) + 0.005 and max(recent) <= max(before) + 0.005):
         return False
-    # held at its highest: a loop that overshoots and falls back also stops rising
-    return med >= max(v for _, v in hist) - max(0.01, 1.5 * _step(hist))
+    # held, at its highest: a loop that overshoots and falls back also stops rising, and
+    # one that swings between hops off a bouncy stop reads no higher for a while
+    tol = max(0.01, 1.5 * _step(hist))
+    return max(recent) - min(recent) <= tol and med >= max(v for _, v in hist) - tol
 
 
 def _step(hist: list[tuple[float, float]]) -> float:
@@ -146,7 +149,7 @@ def _climb_top(rec: Recorder, hist: list[tuple[float, float]], legs: list[tuple[
     # within 20 s once a hop off the feet no longer counted as the top)
     if ref - y < 0.03 or t - t_c < 0.6:
         return ""
-    if y < y0 + 0.03 - 1e-6 and (t - t_c < 1.5 or y < y0 + 2.0 * _step(hist) - 1e-6):
+    if y < y0 + 0.03 - 1e-6 and (t - t_c < 4.0 or y < y0 + 2.0 * _step(hist) - 1e-6):
         return ""
     return "vision" if _top_by_vision(hist, t) else ""
 
