@@ -164,7 +164,9 @@ def run(cell: dict[str, Any], render: str = "projected") -> dict[str, Any]:
     est = res.estimate
     tr = o.truth if o is not None else {}
     row.update(status=res.status, message=res.message, exception="",
-               success=bool(o is not None and o.success),
+               # a jump that landed: a body that fell onto the platform (status "fell",
+               # first contact there) or any run the task stopped is no landing
+               success=bool(o is not None and o.success and res.status == "landed"),
                aim=(o.aim_error if o is not None and o.aim_error is not None else math.nan),
                wall=time.perf_counter() - t0, rounds=len(res.rounds), hops=len(res.hops),
                findings=";".join(getattr(f, "kind", str(f)) for f in getattr(res, "findings", ())),

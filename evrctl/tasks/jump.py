@@ -706,7 +706,7 @@ def jump(
     amplitude : float, default 1/8
         Oscillation amplitude as a fraction of the measured (usable) stroke; raised, up
         to 1/4, on a coarse image so that the swing spans four pixel steps
-        (:data:`~evrctl.tasks.jump_phases.identify.MIN_SWING_STEPS`).
+        (``MIN_SWING_STEPS`` of ``evrctl.tasks.jump_phases.identify``).
     push_duration : float, default 0.25
         Launch push duration (s).
     target_std : float, default 0.02
