@@ -27,7 +27,11 @@ criterion (:func:`acceptance`); ``--check`` exits with status 1 when one is not 
 
     python benchmarks/foreign_jump.py [--family foreign|hidden|default] [--jobs 2]
         [--offsets 3] [--combos 42] [--render projected|image] [--csv FILE] [--quick]
-        [--check]
+        [--latency FRAMES] [--edge-noise PX] [--drop-rate P] [--check]
+
+``--latency``, ``--edge-noise`` and ``--drop-rate`` put a camera worse than the plant's
+between the task and every plant (:class:`CameraFaults`): a dead time the task does not
+know, Gaussian edge noise on the quantised reading, dropped frames.
 """
 
 from __future__ import annotations
@@ -138,8 +142,59 @@ class _Limit:
         self._plant.close()
 
 
-def run(cell: dict[str, Any], render: str = "projected") -> dict[str, Any]:
-    """Run one cell; never raises (an exception is a row with ``exception`` set)."""
+class CameraFaults:
+    """Plant proxy: a camera worse than the plant's, unknown to the task.
+
+    Every frame's reading is the one ``latency`` frames earlier (a dead time the adapter
+    does not know), plus Gaussian edge noise of ``noise`` pixel steps (``step``: the
+    pixel in ``phi``), and a frame is dropped (``phi = None``, ``lost = "frame dropped"``)
+    with probability ``drop``. Deterministic for a ``seed``.
+    """
+
+    def __init__(self, plant: Any, *, latency: int = 0, noise: float = 0.0,
+                 drop: float = 0.0, step: float = 0.0, seed: int = 0) -> None:
+        self._plant, self._lat, self._sd, self._drop = plant, int(latency), noise * step, drop
+        self._rng = np.random.default_rng(seed)
+        self._past: list[tuple[Any, Any]] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._plant, name)
+
+    def _camera(self, obs: Any) -> Any:
+        from dataclasses import replace
+
+        if obs.frame_time is None:
+            return obs
+        self._past.append((obs.phi, obs.lost))
+        phi, lost = (self._past[-1 - self._lat] if len(self._past) > self._lat
+                     else (None, "camera starting"))
+        if len(self._past) > self._lat + 1:
+            del self._past[0]
+        if phi is not None and self._sd > 0:
+            phi = float(phi) + float(self._rng.normal(0.0, self._sd))
+        if self._drop > 0 and self._rng.uniform() < self._drop:
+            phi, lost = None, "frame dropped"
+        return replace(obs, phi=phi, lost=None if phi is not None else lost)
+
+    def step(self, u: Any) -> Any:
+        return self._camera(self._plant.step(u))
+
+    def step_many(self, u: Any, n: int) -> Any:
+        return self._camera(self._plant.step_many(u, n))
+
+    def __enter__(self) -> CameraFaults:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._plant.close()
+
+
+def run(cell: dict[str, Any], render: str = "projected",
+        faults: tuple[int, float, float] = (0, 0.0, 0.0)) -> dict[str, Any]:
+    """Run one cell; never raises (an exception is a row with ``exception`` set).
+
+    ``faults``: ``(latency frames, edge noise in pixel steps, drop probability)`` of a
+    :class:`CameraFaults` proxy between the task and the plant (none by default)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from evrctl.hardware.mujoco_jumper import MujocoJumper, foreign_body
     from evrctl.tasks.jump import evaluate_jump, jump
@@ -154,7 +209,13 @@ def run(cell: dict[str, Any], render: str = "projected") -> dict[str, Any]:
         with _Limit(MujocoJumper(**{k: p[k] for k in PLANT_KEYS},  # type: ignore[arg-type]
                                  render=render, quantization_offset=cell["offset"],
                                  seed=cell["trial"], **body)) as plant:
-            res = evaluate_jump(jump(plant, oscillation_time=p["oscillation_time"],
+            task_plant: Any = plant
+            if any(faults):
+                step = 2.0 * math.tan(math.radians(body.get("fovy", 90.0)) / 2.0) \
+                    / p["resolution"]
+                task_plant = CameraFaults(plant, latency=faults[0], noise=faults[1],
+                                          drop=faults[2], step=step, seed=cell["trial"])
+            res = evaluate_jump(jump(task_plant, oscillation_time=p["oscillation_time"],
                                      seed=cell["trial"]))
     except BaseException as exc:
         row.update(status="EXCEPTION", exception=f"{type(exc).__name__}: {exc}",
@@ -192,7 +253,7 @@ def run(cell: dict[str, Any], render: str = "projected") -> dict[str, Any]:
     return row
 
 
-def _run_star(args: tuple[dict[str, Any], str]) -> dict[str, Any]:
+def _run_star(args: tuple[dict[str, Any], str, tuple[int, float, float]]) -> dict[str, Any]:
     return run(*args)
 
 
@@ -332,6 +393,11 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="every 6th run only")
     ap.add_argument("--csv", help="write every row to this CSV file")
     ap.add_argument("--verbose", action="store_true", help="one line per run")
+    ap.add_argument("--latency", type=int, default=0,
+                    help="camera dead time in frames, unknown to the task")
+    ap.add_argument("--edge-noise", type=float, default=0.0,
+                    help="Gaussian reading noise in pixel steps")
+    ap.add_argument("--drop-rate", type=float, default=0.0, help="share of frames dropped")
     ap.add_argument("--check", action="store_true",
                     help="exit with status 1 when a criterion of the acceptance is not met")
     a = ap.parse_args()
@@ -340,7 +406,8 @@ def main() -> None:
         cells = cells[::6]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=max(1, min(a.jobs, 2))) as ex:
-        rows = list(ex.map(_run_star, [(c, a.render) for c in cells]))
+        faults = (a.latency, a.edge_noise, a.drop_rate)
+        rows = list(ex.map(_run_star, [(c, a.render, faults) for c in cells]))
     wall = time.perf_counter() - t0
     if a.verbose or len(rows) <= 40:
         for r in rows:
@@ -355,7 +422,9 @@ def main() -> None:
                   f"{r.get('true_shift', math.nan):.1f}%) {r.get('findings') or ''} "
                   f"{(r.get('message') or r.get('exception') or '')[:60]}")
     print(f"\nforeign_jump --family {a.family} --render {a.render} --offsets {a.offsets} "
-          f"--combos {a.combos} --seed {a.seed}{' --quick' if a.quick else ''}: "
+          f"--combos {a.combos} --seed {a.seed}{' --quick' if a.quick else ''}"
+          + (f" --latency {a.latency} --edge-noise {a.edge_noise:g} --drop-rate "
+             f"{a.drop_rate:g}" if any(faults) else "") + ": "
           f"{len(rows)} runs in {wall:.0f} s")
     print(summarise(rows, a.family))
     verdict = acceptance(rows, a.family)

@@ -70,3 +70,36 @@ def test_default_jumper_is_held_to_one_percent() -> None:
     rows = [_row(0.005) for _ in range(30)]
     assert all(met for _, met in fj.acceptance(rows, "default"))
     assert not all(met for _, met in fj.acceptance([*rows, _row(0.012)], "default"))
+
+
+def test_camera_faults_delay_noise_and_drop_the_readings() -> None:
+    import numpy as np
+
+    from evrctl.hardware.base import Observation
+
+    class _Plant:
+        def __init__(self) -> None:
+            self.k = 0
+
+        def step(self, u: Any) -> Observation:
+            self.k += 1
+            return Observation(t=0.01 * self.k, u_applied=np.zeros(1), frame_time=0.01 * self.k,
+                               phi=float(self.k))
+
+        def step_many(self, u: Any, n: int) -> Observation:
+            return self.step(u)
+
+        def close(self) -> None:
+            pass
+
+    late = fj.CameraFaults(_Plant(), latency=2)
+    seen = [late.step(0.0) for _ in range(5)]
+    assert [o.phi for o in seen] == [None, None, 1.0, 2.0, 3.0]
+    assert seen[0].lost == "camera starting" and seen[2].lost is None
+    noisy = fj.CameraFaults(_Plant(), noise=0.5, step=0.01, seed=1)
+    d = np.array([noisy.step(0.0).phi - k for k in range(1, 2001)])
+    assert abs(d.std() - 0.005) < 0.0005 and abs(d.mean()) < 0.0005
+    dropped = fj.CameraFaults(_Plant(), drop=0.1, seed=2)
+    obs = [dropped.step(0.0) for _ in range(2000)]
+    lost = [o for o in obs if o.phi is None]
+    assert 150 < len(lost) < 250 and all(o.lost == "frame dropped" for o in lost)

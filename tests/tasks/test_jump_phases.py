@@ -863,8 +863,12 @@ def test_the_tip_guard_follows_a_rigid_tilted_extension() -> None:
     E = math.cos(th) * h
     rigid = np.tan(np.arctan((T0 + E * c) / (1.0 - E * s)) - th)
     assert all(guard(o, p) for o, p in zip(off, rigid, strict=True))
-    # a body pitching forward reads lower: four pixel steps (0.01 each) below is a tip
-    assert not guard(off[60], rigid[60] - 0.04) and guard(off[60], rigid[60] - 0.02)
+    # a body pitching forward reads lower: four pixel steps (0.01 each) below, three
+    # frames in a row, is a tip; one such frame (noise) or two steps below is not
+    assert guard(off[60], rigid[60] - 0.04) and guard(off[61], rigid[61])
+    assert guard(off[60], rigid[60] - 0.02)
+    assert guard(off[60], rigid[60] - 0.04) and guard(off[61], rigid[61] - 0.04)
+    assert not guard(off[62], rigid[62] - 0.04)
     # a camera far above the ankle rises faster than the prediction: no tip
     assert guard(off[60], rigid[60] + 0.2 * E[60])
 

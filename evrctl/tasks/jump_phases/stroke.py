@@ -112,9 +112,20 @@ def _top_by_vision(hist: list[tuple[float, float]], t: float) -> bool:
     if not (med <= float(np.median(before)) + 0.005 and max(recent) <= max(before) + 0.005):
         return False
     # held, at its highest: a loop that overshoots and falls back also stops rising, and
-    # one that swings between hops off a bouncy stop reads no higher for a while
+    # one that swings between hops off a bouncy stop reads no higher for a while. Both
+    # tolerances grow with the reading's noise (measured: with 0.3 px of edge noise the
+    # spread of 15 held frames exceeded 1.5 steps, and 2 of 34 climbs found no top)
     tol = max(0.01, 1.5 * _step(hist))
-    return max(recent) - min(recent) <= tol and med >= max(v for _, v in hist) - tol
+    sig = _noise(recent + before)
+    return (max(recent) - min(recent) <= tol + 6.0 * sig
+            and med >= max(v for _, v in hist) - tol - 4.0 * sig)
+
+
+def _noise(values: list[float]) -> float:
+    """1-sigma of a reading's noise from successive differences (robust: their median
+    absolute value; 0 for a noise-free quantised reading that mostly repeats)."""
+    d = np.abs(np.diff(np.asarray(values, dtype=np.float64)))
+    return float(1.4826 * np.median(d) / math.sqrt(2.0)) if d.size else 0.0
 
 
 def _step(hist: list[tuple[float, float]]) -> float:

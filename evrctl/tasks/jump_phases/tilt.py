@@ -32,6 +32,7 @@ __all__ = [
     "EXTENSION_SCALE_ACCURACY",
     "MAX_TILT_STD",
     "TILT_ACCURACY",
+    "TIP_FRAMES",
     "TIP_STEPS",
     "ExtensionBump",
     "TiltMeasurement",
@@ -345,6 +346,10 @@ def _tilted_bump(rec: Recorder, bump: ExtensionBump, stroke: StrokeMeasurement, 
 #: it over onto the landing platform. At 100 px (a degree per step) that is too late to
 #: save it (stopped at 26 deg it fell all the same); at 600 px the stop comes near 20.5.
 TIP_STEPS = 2.5
+#: Frames in a row that must read below the prediction: a tip persists, noise does not
+#: (measured: with 0.3 px of edge noise at 600 px one frame below 4 reading 1-sigmas
+#: stopped a body that was not tipping, and its shift went unmeasured).
+TIP_FRAMES = 3
 
 
 def _tip_guard(bump: ExtensionBump, scale: float, theta: float, phi_t: float,
@@ -357,7 +362,8 @@ def _tip_guard(bump: ExtensionBump, scale: float, theta: float, phi_t: float,
     shift gives (a camera ``l`` above the ankle rises faster, by about ``0.94 l s`` of
     the rise: measured, 20 % at ``l`` = 0.5 ``d``, which a two-sided test took for a
     tip). The tolerance is :data:`TIP_STEPS` pixel steps (at least 4 reading
-    1-sigmas) plus 5 % of the rise for the replay's scale and timing."""
+    1-sigmas) plus 5 % of the rise for the replay's scale and timing; a tip is
+    :data:`TIP_FRAMES` frames in a row below it."""
     from evrctl.tasks.jump_phases.identify import _quantum
 
     s, c = math.sin(theta), math.cos(theta)
@@ -365,10 +371,13 @@ def _tip_guard(bump: ExtensionBump, scale: float, theta: float, phi_t: float,
     q = _quantum(np.asarray(rec.f_phi[-600:], dtype=np.float64), rec.plant) or 0.0
     tol = max(TIP_STEPS * q, 4.0 * reading_std) + 0.05 * scale * bump.rise
 
+    low = [0]  # frames in a row below the prediction
+
     def ok(offset: float, reading: float) -> bool:
         E = scale * float(np.interp(offset, bump.offsets, bump.height))
         T = (T0 + E * c) / (1.0 - E * s)
-        return reading >= math.tan(math.atan(T) - theta) - tol
+        low[0] = low[0] + 1 if reading < math.tan(math.atan(T) - theta) - tol else 0
+        return low[0] < TIP_FRAMES
 
     return ok
 
