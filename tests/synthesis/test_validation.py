@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 import signal
 import subprocess
@@ -127,31 +126,16 @@ def test_plan_jump_is_interruptible() -> None:
             sys.exit(3)
         """
     )
-    # two attempts: in a fresh-CI run one Ctrl-C went unanswered for 20 s (stop 21, once
-    # in two fresh-CI runs; not reproduced in 7 local runs), presumably sent while the
-    # worker still held the GIL building the QP; a second attempt tells a rare stall
-    # from an uninterruptible solve, which fails both
-    outcomes = []
-    for _ in range(2):
-        proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
-                                text=True)
-        rc, took = None, math.inf
-        try:
-            assert proc.stdout is not None and proc.stdout.readline().strip() == "solving"
-            time.sleep(1.0)  # inside the solve
-            assert proc.poll() is None
-            t0 = time.perf_counter()
-            proc.send_signal(signal.SIGINT)
-            try:
-                rc = proc.wait(timeout=20.0)
-                took = time.perf_counter() - t0
-            except subprocess.TimeoutExpired:
-                pass
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-        outcomes.append((rc, took))
-        if rc == 3 and took < 2.0:
-            break
-    assert outcomes[-1][0] == 3 and outcomes[-1][1] < 2.0, outcomes
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "solving"
+        time.sleep(1.0)  # inside the solve
+        assert proc.poll() is None
+        t0 = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=20.0)
+        took = time.perf_counter() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert rc == 3 and took < 2.0, (rc, took)
