@@ -110,7 +110,11 @@ def test_plan_jump_is_interruptible() -> None:
     """
     code = textwrap.dedent(
         """
-        import sys, numpy as np
+        import signal, sys, numpy as np
+        # Ctrl-C's default handler even when the test runs with SIGINT ignored: a
+        # background job of a shell without job control inherits SIG_IGN, and Python then
+        # installs no KeyboardInterrupt (measured: a CI run launched so failed here)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         import evrctl.synthesis.jump as J
         from evrctl import plan_jump
         solve = J._solve_interruptibly
