@@ -343,8 +343,10 @@ def _tilted_bump(rec: Recorder, bump: ExtensionBump, stroke: StrokeMeasurement, 
 #: (or reading 1-sigmas), at which the replay is stopped: the body is tipping over its
 #: toes. Measured: a body with short feet tipped at 0.2 m of extension, its reading 2
 #: steps below the prediction at 23 deg and 4 at 25 deg; left to run, the replay pushed
-#: it over onto the landing platform. At 100 px (a degree per step) that is too late to
-#: save it (stopped at 26 deg it fell all the same); at 600 px the stop comes near 20.5.
+#: it over onto the landing platform. The stop comes too late to save it: measured on
+#: that body at 25.8, 24.7 and 23.6 deg (100, 200, 600 px), and it fell each time; its
+#: tip starts near 20.1 deg, below a pixel step, and 5 % of the rise is allowed for the
+#: replay's scale and timing.
 TIP_STEPS = 2.5
 #: Frames in a row that must read below the prediction: a tip persists, noise does not
 #: (measured: with 0.3 px of edge noise at 600 px one frame below 4 reading 1-sigmas
