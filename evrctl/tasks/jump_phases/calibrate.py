@@ -715,8 +715,8 @@ def fuse_gravity(hop: HopMeasurement, kappa: float, kappa_rel: float, stroke: fl
     Both measure the same free flight's curvature ``g/d`` from independent data (the
     oscillation's dynamics, the hop's parabola): on a coarse image or a short arc the
     hop's curvature is the poorer one (measured at 100 px: a landing 1-sigma of a whole
-    distance from two hops that had converged, while the identification had ``g/d`` to
-    0.5 %), elsewhere the hop dominates. The hop is returned unchanged when either has no
+    distance from two hops that had converged, while the identification's distance was
+    within 0.1 %), elsewhere the hop dominates. The hop is returned unchanged when either has no
     finite 1-sigma (a hop timed by the contact flag has no covariance).
 
     Examples

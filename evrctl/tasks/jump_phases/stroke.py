@@ -87,12 +87,12 @@ def _top_by_vision(hist: list[tuple[float, float]], t: float) -> bool:
 
     The highest reading matters on a coarse image: a body that dipped and climbs again
     at one pixel step per window has equal medians, but it is above its earlier highest
-    (measured: 100 px, 2 cm per step at 3 m, a dip at the start of the climb read as
+    (measured: 100 px, a step of 0.02 d at 3 m, a dip at the start of the climb read as
     the top at a third of the stroke, and the identification then failed at the stop).
     The body must also be held (the last 0.25 s within 0.01 or 1.5 pixel steps) near
     the highest reading of the climb: a loop that overshoots and falls back stops rising
     too (measured on the same body: a fall from 0.12 to 0.06 read as the top), and so
-    does one swinging between hops off a bouncy stop (another body: two steps of six).
+    does one swinging between hops off a bouncy stop (another body: two steps of five).
 
     Examples
     --------
@@ -113,8 +113,8 @@ def _top_by_vision(hist: list[tuple[float, float]], t: float) -> bool:
         return False
     # held, at its highest: a loop that overshoots and falls back also stops rising, and
     # one that swings between hops off a bouncy stop reads no higher for a while. Both
-    # tolerances grow with the reading's noise (measured: with 0.3 px of edge noise the
-    # spread of 15 held frames exceeded 1.5 steps, and 2 of 34 climbs found no top)
+    # tolerances grow with the reading's noise (measured: with 0.3 px of edge noise and
+    # a fixed 1.5-step tolerance, 2 of 34 climbs found no top)
     tol = max(0.01, 1.5 * _step(hist))
     sig = _noise(recent + before)
     return (max(recent) - min(recent) <= tol + 6.0 * sig

@@ -349,8 +349,8 @@ def _tilted_bump(rec: Recorder, bump: ExtensionBump, stroke: StrokeMeasurement, 
 #: replay's scale and timing.
 TIP_STEPS = 2.5
 #: Frames in a row that must read below the prediction: a tip persists, noise does not
-#: (measured: with 0.3 px of edge noise at 600 px one frame below 4 reading 1-sigmas
-#: stopped a body that was not tipping, and its shift went unmeasured).
+#: (measured: with 0.3 px of edge noise at 600 px a single-frame test stopped the
+#: extension of a body that was not tipping, and its shift went unmeasured).
 TIP_FRAMES = 3
 
 
@@ -362,7 +362,7 @@ def _tip_guard(bump: ExtensionBump, scale: float, theta: float, phi_t: float,
     The prediction is the tilted reading's change for the upright rise at the same time
     (scaled by ``scale``) with the camera's shift taken as zero, the smallest rise any
     shift gives (a camera ``l`` above the ankle rises faster, by about ``0.94 l s`` of
-    the rise: measured, 20 % at ``l`` = 0.5 ``d``, which a two-sided test took for a
+    the rise: 16 % at ``l`` = 0.5 ``d``, a body that a two-sided test took for a
     tip). The tolerance is :data:`TIP_STEPS` pixel steps (at least 4 reading
     1-sigmas) plus 5 % of the rise for the replay's scale and timing; a tip is
     :data:`TIP_FRAMES` frames in a row below it."""
