@@ -153,6 +153,9 @@ class CameraFaults:
 
     def __init__(self, plant: Any, *, latency: int = 0, noise: float = 0.0,
                  drop: float = 0.0, step: float = 0.0, seed: int = 0) -> None:
+        if not (latency >= 0 and noise >= 0 and step >= 0 and 0 <= drop < 1):
+            raise ValueError(f"CameraFaults needs latency >= 0, noise >= 0, step >= 0 and "
+                             f"0 <= drop < 1, got {latency}, {noise}, {step}, {drop}")
         self._plant, self._lat, self._sd, self._drop = plant, int(latency), noise * step, drop
         self._rng = np.random.default_rng(seed)
         self._past: list[tuple[Any, Any]] = []
@@ -299,16 +302,11 @@ def summarise(rows: list[dict[str, Any]], family: str) -> str:
                        f"{100 * np.mean(np.abs(z) <= 2) if z.size else 0:.0f} %")
     if family == "hidden":
         ok = [r for r in rows if math.isfinite(r.get("d_err", math.nan))]
-        def said(r: dict[str, Any]) -> bool:
-            f = r.get("findings") or ""
-            far = str(r.get("label", "")).startswith("distance=8") and "beyond_range" in f
-            return "model_mismatch" in f or r["status"] == "model_mismatch" or far
-
-        good = sum(abs(r["d_err"]) <= 0.03 or said(r) for r in ok)
+        good = sum(_distance_said(r) for r in ok)
         out.append(f"hidden class: |distance error| <= 3 % or model_mismatch: {good}/{len(ok)}")
-        said = sum(abs(r["d_err"]) <= 0.03 or bool(r.get("findings")) for r in ok)
+        any_f = sum(abs(r["d_err"]) <= 0.03 or bool(r.get("findings")) for r in ok)
         out.append(f"hidden class: |distance error| <= 3 % or any finding (model_mismatch, "
-                   f"beyond_range): {said}/{len(ok)}")
+                   f"beyond_range): {any_f}/{len(ok)}")
     c = Counter(r["status"] for r in rows)
     out.append("statuses: " + ", ".join(f"{k} {v}" for k, v in c.most_common()))
     f = Counter(x for r in rows for x in (r.get("findings") or "").split(";") if x)
@@ -325,6 +323,16 @@ def summarise(rows: list[dict[str, Any]], family: str) -> str:
 
 def _share(hits: int, n: int) -> str:
     return f"{hits}/{n}"
+
+
+def _distance_said(r: dict[str, Any]) -> bool:
+    """A hidden-class run whose distance is within 3 %, or whose result says it is not:
+    a ``model_mismatch`` (finding or status), or at 8 m (beyond the class's 1-6 m and
+    what the oscillation can measure) a ``beyond_range`` finding."""
+    f = r.get("findings") or ""
+    far = str(r.get("label", "")).startswith("distance=8") and "beyond_range" in f
+    return (abs(r["d_err"]) <= 0.03 or "model_mismatch" in f or r["status"] == "model_mismatch"
+            or far)
 
 
 def acceptance(rows: list[dict[str, Any]], family: str) -> list[tuple[str, bool]]:
@@ -368,12 +376,7 @@ def acceptance(rows: list[dict[str, Any]], family: str) -> list[tuple[str, bool]
         out.append((f"landing 2-sigma coverage {_share(hit, m)} (>= 90 %)", hit >= 0.9 * m))
     if family == "hidden":
         ok = [r for r in rows if math.isfinite(r.get("d_err", math.nan))]
-        def said(r: dict[str, Any]) -> bool:
-            f = r.get("findings") or ""
-            far = str(r.get("label", "")).startswith("distance=8") and "beyond_range" in f
-            return "model_mismatch" in f or r["status"] == "model_mismatch" or far
-
-        good = sum(abs(r["d_err"]) <= 0.03 or said(r) for r in ok)
+        good = sum(_distance_said(r) for r in ok)
         out.append((f"distance within 3 % or model_mismatch: {_share(good, len(ok))}",
                     good == len(ok)))
     hit, m = coverage("d_z")

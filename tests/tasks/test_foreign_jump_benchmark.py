@@ -103,3 +103,6 @@ def test_camera_faults_delay_noise_and_drop_the_readings() -> None:
     obs = [dropped.step(0.0) for _ in range(2000)]
     lost = [o for o in obs if o.phi is None]
     assert 150 < len(lost) < 250 and all(o.lost == "frame dropped" for o in lost)
+    for bad in ({"latency": -1}, {"noise": -0.1}, {"drop": 1.0}, {"drop": math.nan}):
+        with pytest.raises(ValueError, match="CameraFaults"):
+            fj.CameraFaults(_Plant(), **bad)

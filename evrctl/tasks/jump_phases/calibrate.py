@@ -402,7 +402,7 @@ def test_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: f
                 e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c
             break
         first = False
-    e_use = e_land if 0.2 * S <= e_land <= 2.0 * S else S
+    e_use = e_land if _posture_ok(e_land, S) else S
     v_need, _ = needed_speed(c, a0, e_use, theta, axis_height)
     # land, come to rest, pre-load again (seated: a bounce would float under it)
     _reseat(rec, stroke, bias, kappa)
@@ -557,6 +557,12 @@ def timed_hop(rec: Recorder, plan: JumpPlan, bias: float, v_plan: float, kappa: 
 BELOW_SEAT = 0.25
 
 
+def _posture_ok(e_land: float, stroke: float) -> bool:
+    """Whether a hop's landing height is a plausible landing posture (0.2-2 strokes above
+    the seat; NaN is not): else the legs are taken at their end stop."""
+    return 0.2 * stroke <= e_land <= 2.0 * stroke
+
+
 def _reseat(rec: Recorder, stroke: StrokeMeasurement, bias: float, kappa: float) -> None:
     """After a hop that was not followed to the end: land, come to rest, seat, pre-load.
 
@@ -621,7 +627,7 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
         kappa, push = last.gravity, last.push_height
         # the landing posture: the latest hop whose first contact was seen
         e_land = next((h.landing_height for h in reversed(done)
-                       if 0.2 * S <= h.landing_height <= 2.0 * S), S)
+                       if _posture_ok(h.landing_height, S)), S)
         if any(_is_lift(f) for f in findings):
             # g_b is too large by at least 2 %: its 1-sigma covers that, and the hop's
             # distance (g_b / kappa) inherits the error, so it refines nothing
@@ -642,7 +648,7 @@ def calibrate(rec: Recorder, planner: LaunchPlanner, stroke: StrokeMeasurement, 
             if fused is not last:
                 done[-1] = last = fused
                 kappa, push = last.gravity, last.push_height
-                if math.isfinite(last.landing_height) and 0.2 * S <= last.landing_height <= 2.0 * S:
+                if _posture_ok(last.landing_height, S):
                     e_land = last.landing_height
     return Calibration(v_plan, v_id, tuple(done), e_land, kappa, push, est, tuple(findings),
                        suspect)
@@ -742,7 +748,7 @@ def fuse_gravity(hop: HopMeasurement, kappa: float, kappa_rel: float, stroke: fl
         return hop
     s_c = hop.landing_time
     e_land = a0 + a1 * s_c - 0.5 * c * s_c * s_c if math.isfinite(s_c) else hop.landing_height
-    e_use = e_land if 0.2 * stroke <= e_land <= 2.0 * stroke else stroke
+    e_use = e_land if _posture_ok(e_land, stroke) else stroke
     try:
         v_need, _ = needed_speed(c, a0, e_use, theta, axis_height)
     except Abort:

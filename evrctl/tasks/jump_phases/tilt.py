@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from evrctl._results import ResultDisplay
 from evrctl.tasks.jump_phases.control import Tracker, min_jerk, seat, track, wait_still
 from evrctl.tasks.jump_phases.driver import Abort, Recorder
-from evrctl.tasks.jump_phases.identify import Finding
+from evrctl.tasks.jump_phases.identify import Finding, _quantum
 from evrctl.tasks.jump_phases.stroke import StrokeMeasurement
 
 __all__ = [
@@ -366,8 +366,6 @@ def _tip_guard(bump: ExtensionBump, scale: float, theta: float, phi_t: float,
     tip). The tolerance is :data:`TIP_STEPS` pixel steps (at least 4 reading
     1-sigmas) plus 5 % of the rise for the replay's scale and timing; a tip is
     :data:`TIP_FRAMES` frames in a row below it."""
-    from evrctl.tasks.jump_phases.identify import _quantum
-
     s, c = math.sin(theta), math.cos(theta)
     T0 = math.tan(math.atan(phi_t) + theta)
     q = _quantum(np.asarray(rec.f_phi[-600:], dtype=np.float64), rec.plant) or 0.0
